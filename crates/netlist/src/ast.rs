@@ -1,0 +1,177 @@
+//! The deck as written: cards with spans, before any name is resolved.
+
+use crate::source::Span;
+
+/// An expression with file spans (card offsets already mapped).
+pub type Expr = SExpr;
+
+/// Expression node with a file span.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SExpr {
+    pub kind: SExprKind,
+    pub span: Span,
+}
+
+pub use crate::expr::{BinOp, UnOp};
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum SExprKind {
+    Num(f64),
+    Ident(String),
+    Voltage { pos: Name, neg: Option<Name> },
+    Current(String),
+    Unary(UnOp, Box<SExpr>),
+    Binary(BinOp, Box<SExpr>, Box<SExpr>),
+    Ternary(Box<SExpr>, Box<SExpr>, Box<SExpr>),
+    Call(String, Vec<SExpr>),
+}
+
+impl SExpr {
+    pub fn num(v: f64, span: Span) -> SExpr {
+        SExpr {
+            kind: SExprKind::Num(v),
+            span,
+        }
+    }
+
+    /// Visits every node (pre-order).
+    pub fn walk<'a>(&'a self, f: &mut dyn FnMut(&'a SExpr)) {
+        f(self);
+        match &self.kind {
+            SExprKind::Unary(_, a) => a.walk(f),
+            SExprKind::Binary(_, a, b) => {
+                a.walk(f);
+                b.walk(f);
+            }
+            SExprKind::Ternary(a, b, c) => {
+                a.walk(f);
+                b.walk(f);
+                c.walk(f);
+            }
+            SExprKind::Call(_, args) => args.iter().for_each(|a| a.walk(f)),
+            _ => {}
+        }
+    }
+}
+
+/// A name (node, element, model, parameter), lower-cased, with its span.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct Name {
+    pub text: String,
+    pub span: Span,
+}
+
+/// The element letters we know.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
+pub enum ElementKind {
+    /// `R`: a linear resistor, or an edge of a `.model` family.
+    R,
+    /// `C`: a node's capacitance to ground.
+    C,
+    /// `V`: an independent DC voltage source.
+    V,
+    /// `I`: an independent DC current source.
+    I,
+    /// `B`: a behavioural current source `I={expr}`.
+    B,
+}
+
+/// A `key=value` pair.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Param {
+    pub name: Name,
+    pub value: Expr,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Element {
+    pub kind: ElementKind,
+    pub name: Name,
+    pub nodes: Vec<Name>,
+    /// The value (R ohms, C farads, V volts, I amps, B current expression).
+    pub value: Option<Expr>,
+    /// For `R`: a model name instead of a value.
+    pub model: Option<Name>,
+    pub params: Vec<Param>,
+    pub span: Span,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct FuncDef {
+    pub name: Name,
+    pub args: Vec<Name>,
+    pub body: Expr,
+    pub span: Span,
+}
+
+/// A point list or a file for `pwl` models.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModelTable {
+    None,
+    Points(Vec<(Expr, Expr)>),
+    File { path: String, span: Span },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelDef {
+    pub name: Name,
+    pub family: Name,
+    pub params: Vec<Param>,
+    pub table: ModelTable,
+    pub span: Span,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct IcDef {
+    pub node: Name,
+    pub value: Expr,
+    pub span: Span,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct DcDef {
+    pub source: Name,
+    pub start: Expr,
+    pub stop: Expr,
+    pub step: Expr,
+    pub span: Span,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct TranDef {
+    pub tstep: Expr,
+    pub tstop: Expr,
+    pub tstart: Option<Expr>,
+    pub tmax: Option<Expr>,
+    pub uic: bool,
+    pub span: Span,
+}
+
+/// One option of `.options`; a bare flag has no value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OptionDef {
+    pub name: Name,
+    pub value: Option<Expr>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Item {
+    Element(Element),
+    Param(Vec<Param>),
+    Func(FuncDef),
+    Model(ModelDef),
+    Ic(Vec<IcDef>),
+    Op(Span),
+    Dc(DcDef),
+    Tran(TranDef),
+    Options(Vec<OptionDef>),
+}
+
+/// A parsed deck: the title and the items of the top file and all included
+/// files, in order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Deck {
+    pub title: String,
+    pub title_span: Span,
+    pub items: Vec<Item>,
+}

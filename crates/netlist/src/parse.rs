@@ -1,0 +1,1306 @@
+//! Cards → [`Deck`]. Reads `.include`d files, checks each card's syntax and
+//! reports every problem with its span. Names are resolved later (in the
+//! model crate's elaboration).
+
+use crate::ast::*;
+use crate::diag::Diagnostic;
+use crate::expr::{self, ExprError, ExprKind};
+use crate::lex::{self, Card, LexError, Tok, TokKind};
+use crate::source::{FileId, SourceMap, Span};
+use std::path::{Path, PathBuf};
+
+/// Error codes of the parser (see `docs/netlist.md`).
+pub mod codes {
+    pub const READ: &str = "E0001";
+    pub const INCLUDE_CYCLE: &str = "E0002";
+    pub const INCLUDE_MISSING: &str = "E0003";
+    pub const INCLUDE_DEPTH: &str = "E0004";
+    pub const LEX: &str = "E0101";
+    pub const EXPR_SYNTAX: &str = "E0102";
+    pub const BAD_VALUE: &str = "E0103";
+    pub const MISSING_FIELD: &str = "E0104";
+    pub const UNSUPPORTED_ELEMENT: &str = "E0105";
+    pub const UNKNOWN_DIRECTIVE: &str = "E0106";
+    pub const UNSUPPORTED_SOURCE: &str = "E0107";
+    pub const ORPHAN_CONTINUATION: &str = "E0108";
+    pub const BAD_PARAM: &str = "E0109";
+    pub const EXTRA_TOKENS: &str = "E0110";
+    pub const UNSUPPORTED_DIRECTIVE: &str = "E0111";
+    pub const TOO_MANY_ERRORS: &str = "E0199";
+    pub const IGNORED: &str = "W0101";
+    pub const NO_END: &str = "W0102";
+}
+
+/// The maximum `.include` nesting depth.
+pub const MAX_INCLUDE_DEPTH: usize = 32;
+/// Parsing stops after this many errors.
+pub const MAX_ERRORS: usize = 50;
+
+/// Result of parsing: the deck (possibly partial), the loaded sources and all
+/// diagnostics (errors and warnings).
+#[derive(Debug, Clone)]
+pub struct Parsed {
+    pub deck: Deck,
+    pub sources: SourceMap,
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+impl Parsed {
+    pub fn has_errors(&self) -> bool {
+        self.diagnostics.iter().any(|d| d.is_error())
+    }
+}
+
+/// Parses a deck from a file on disk.
+pub fn parse_file(path: &Path) -> Parsed {
+    let name = path.display().to_string();
+    match std::fs::read(path) {
+        Ok(bytes) => {
+            let text = String::from_utf8_lossy(&bytes).into_owned();
+            let canon = std::fs::canonicalize(path).ok();
+            let base = path.parent().map(Path::to_path_buf);
+            parse_source(name, canon, text, base)
+        }
+        Err(e) => {
+            let mut sources = SourceMap::new();
+            let fid = sources.add(name.clone(), None, String::new());
+            Parsed {
+                deck: Deck {
+                    title: String::new(),
+                    title_span: Span::new(fid, 0, 0),
+                    items: vec![],
+                },
+                sources,
+                diagnostics: vec![Diagnostic::error(
+                    codes::READ,
+                    format!("cannot read `{name}`: {e}"),
+                )
+                .help("check the path; the netlist is the last argument")],
+            }
+        }
+    }
+}
+
+/// Parses a deck held in memory; `.include` paths are resolved against
+/// `base_dir` (or the working directory).
+pub fn parse_str(name: &str, text: &str, base_dir: Option<&Path>) -> Parsed {
+    parse_source(
+        name.to_string(),
+        None,
+        text.to_string(),
+        base_dir.map(Path::to_path_buf),
+    )
+}
+
+fn parse_source(
+    name: String,
+    canon: Option<PathBuf>,
+    text: String,
+    base: Option<PathBuf>,
+) -> Parsed {
+    let mut p = Parser {
+        sources: SourceMap::new(),
+        diags: Vec::new(),
+        items: Vec::new(),
+        stack: Vec::new(),
+        ended: false,
+        errors: 0,
+        title_override: None,
+    };
+    let fid = p.sources.add(name, canon.clone(), text);
+    let text = p.sources.file(fid).text.clone();
+    let (title, cards) = lex::cards(fid, &text, true);
+    let (title, title_span) = title.unwrap_or_else(|| (String::new(), Span::new(fid, 0, 0)));
+    if let Some(c) = canon {
+        p.stack.push(c);
+    }
+    p.run(cards, base.as_deref(), 0);
+    let mut title = title;
+    // `.title` overrides the first line.
+    if let Some(t) = p.title_override.take() {
+        title = t;
+    }
+    Parsed {
+        deck: Deck {
+            title,
+            title_span,
+            items: p.items,
+        },
+        sources: p.sources,
+        diagnostics: p.diags,
+    }
+}
+
+struct Parser {
+    sources: SourceMap,
+    diags: Vec<Diagnostic>,
+    items: Vec<Item>,
+    stack: Vec<PathBuf>,
+    ended: bool,
+    errors: usize,
+    /// Set by `.title`.
+    title_override: Option<String>,
+}
+
+struct CardCtx<'c> {
+    card: &'c Card,
+}
+
+impl<'c> CardCtx<'c> {
+    fn span(&self, lo: usize, hi: usize) -> Span {
+        self.card.span(lo, hi)
+    }
+    fn tspan(&self, t: &Tok) -> Span {
+        self.card.span(t.lo, t.hi)
+    }
+
+    /// Converts a parsed card-offset expression into a spanned one.
+    fn sexpr(&self, e: &expr::Expr) -> SExpr {
+        let span = self.span(e.lo, e.hi);
+        let kind = match &e.kind {
+            ExprKind::Num(v) => SExprKind::Num(*v),
+            ExprKind::Ident(s) => SExprKind::Ident(s.clone()),
+            ExprKind::Voltage {
+                pos,
+                neg,
+                pos_at,
+                neg_at,
+            } => SExprKind::Voltage {
+                pos: Name {
+                    text: pos.clone(),
+                    span: self.span(pos_at.0, pos_at.1),
+                },
+                neg: neg.as_ref().map(|n| Name {
+                    text: n.clone(),
+                    span: neg_at.map(|(a, b)| self.span(a, b)).unwrap_or(span),
+                }),
+            },
+            ExprKind::Current(d) => SExprKind::Current(d.clone()),
+            ExprKind::Unary(u, a) => SExprKind::Unary(*u, Box::new(self.sexpr(a))),
+            ExprKind::Binary(o, a, b) => {
+                SExprKind::Binary(*o, Box::new(self.sexpr(a)), Box::new(self.sexpr(b)))
+            }
+            ExprKind::Ternary(a, b, c) => SExprKind::Ternary(
+                Box::new(self.sexpr(a)),
+                Box::new(self.sexpr(b)),
+                Box::new(self.sexpr(c)),
+            ),
+            ExprKind::Call(n, args) => {
+                SExprKind::Call(n.clone(), args.iter().map(|a| self.sexpr(a)).collect())
+            }
+        };
+        SExpr { kind, span }
+    }
+
+    fn expr_err(&self, e: ExprError) -> Diagnostic {
+        let mut d = Diagnostic::error(
+            codes::EXPR_SYNTAX,
+            format!("syntax error in expression: {}", e.msg),
+        )
+        .at(self.span(e.lo, e.hi))
+        .label(e.msg.clone());
+        if let Some(h) = e.help {
+            d = d.help(h);
+        }
+        d
+    }
+
+    fn lex_err(&self, e: LexError) -> Diagnostic {
+        let mut d = Diagnostic::error(codes::LEX, e.msg.clone())
+            .at(self.span(e.lo, e.hi))
+            .label(e.msg);
+        if let Some(h) = e.help {
+            d = d.help(h);
+        }
+        d
+    }
+
+    fn name(&self, t: &Tok) -> Option<Name> {
+        t.word().map(|w| Name {
+            text: w.to_ascii_lowercase(),
+            span: self.tspan(t),
+        })
+    }
+
+    /// A value token: a number word, `{expr}` or `'expr'`.
+    fn value(&self, t: &Tok, what: &str) -> Result<SExpr, Diagnostic> {
+        match &t.kind {
+            TokKind::Word(w) => match lex::spice_number(w) {
+                Some(v) if v.is_finite() => Ok(SExpr::num(v, self.tspan(t))),
+                Some(_) => Err(Diagnostic::error(codes::BAD_VALUE, format!("{what} `{w}` is not a finite number"))
+                    .at(self.tspan(t))
+                    .label("overflows to infinity")
+                    .help("use a value within ±1.8e308")),
+                None => Err(Diagnostic::error(codes::BAD_VALUE, format!("expected {what}, found `{w}`"))
+                    .at(self.tspan(t))
+                    .label("not a number")
+                    .help(format!(
+                        "numbers look like 4.7k, 1e-3 or 2meg; a parameter must be written in braces: {{{w}}}"
+                    ))),
+            },
+            TokKind::Expr { text, inner } => expr::parse(text, *inner)
+                .map(|e| self.sexpr(&e))
+                .map_err(|e| self.expr_err(e)),
+            TokKind::Str(s) => Err(Diagnostic::error(codes::BAD_VALUE, format!("expected {what}, found the string \"{s}\""))
+                .at(self.tspan(t))
+                .help("remove the double quotes; expressions go in braces {...}")),
+            _ => Err(Diagnostic::error(codes::BAD_VALUE, format!("expected {what}"))
+                .at(self.tspan(t))
+                .label("here")),
+        }
+    }
+
+    /// `key=value` pairs from `toks`; parentheses and commas are separators.
+    fn params(&self, toks: &[Tok], what: &str) -> Result<Vec<Param>, Diagnostic> {
+        let mut out = Vec::new();
+        let mut i = 0;
+        while i < toks.len() {
+            let t = &toks[i];
+            match &t.kind {
+                TokKind::LParen | TokKind::RParen | TokKind::Comma => {
+                    i += 1;
+                    continue;
+                }
+                TokKind::Word(_) => {}
+                _ => {
+                    return Err(Diagnostic::error(
+                        codes::BAD_PARAM,
+                        format!("expected a {what} parameter name"),
+                    )
+                    .at(self.tspan(t))
+                    .help("parameters are written name=value"))
+                }
+            }
+            let name = self.name(t).expect("word");
+            if toks.get(i + 1).map(|t| &t.kind) != Some(&TokKind::Eq) {
+                return Err(Diagnostic::error(
+                    codes::BAD_PARAM,
+                    format!("`{}` is not of the form name=value", name.text),
+                )
+                .at(name.span)
+                .label("expected `=` after this")
+                .help("parameters are written name=value, e.g. w=2"));
+            }
+            let Some(vt) = toks.get(i + 2) else {
+                return Err(Diagnostic::error(
+                    codes::BAD_PARAM,
+                    format!("parameter `{}` has no value", name.text),
+                )
+                .at(self.span(t.lo, toks[i + 1].hi))
+                .help("write a value after `=`"));
+            };
+            let value = self.value(vt, &format!("a value for `{}`", name.text))?;
+            out.push(Param { name, value });
+            i += 3;
+        }
+        Ok(out)
+    }
+}
+
+impl Parser {
+    fn error(&mut self, d: Diagnostic) {
+        if d.is_error() {
+            self.errors += 1;
+            if self.errors == MAX_ERRORS {
+                self.diags.push(Diagnostic::error(
+                    codes::TOO_MANY_ERRORS,
+                    format!("too many errors ({MAX_ERRORS}); stopping"),
+                ));
+                self.ended = true;
+                return;
+            }
+            if self.errors > MAX_ERRORS {
+                return;
+            }
+        }
+        self.diags.push(d);
+    }
+
+    fn run(&mut self, cards: Vec<Card>, base: Option<&Path>, depth: usize) {
+        let mut in_control: Option<Span> = None;
+        for card in &cards {
+            if self.ended {
+                return;
+            }
+            let cx = CardCtx { card };
+            let text = card.text.as_str();
+            let lower = text.to_ascii_lowercase();
+            if let Some(start) = in_control {
+                if lower.starts_with(".endc") {
+                    self.error(
+                        Diagnostic::warning(codes::IGNORED, "ngspice `.control` block ignored")
+                            .at(start)
+                            .note("sncircuit runs the analyses named on its command line and in .op/.dc/.tran cards"),
+                    );
+                    in_control = None;
+                }
+                continue;
+            }
+            if text.starts_with('+') {
+                self.error(
+                    Diagnostic::error(
+                        codes::ORPHAN_CONTINUATION,
+                        "continuation line with nothing to continue",
+                    )
+                    .at(card.span(0, 1))
+                    .label("`+` continues the previous card")
+                    .help("remove the `+` or put the card it continues before it"),
+                );
+                continue;
+            }
+            if lower.starts_with(".control") {
+                in_control = Some(card.span(0, 8));
+                continue;
+            }
+            if let Some(rest) = lower.strip_prefix('.') {
+                let word_len = rest
+                    .find(|c: char| c.is_whitespace() || c == '(')
+                    .unwrap_or(rest.len());
+                let dir = &rest[..word_len];
+                let after = 1 + word_len;
+                match dir {
+                    "end" => {
+                        self.ended = depth == 0;
+                        return;
+                    }
+                    "include" | "inc" => self.include(&cx, after, base, depth),
+                    _ => match self.directive(&cx, dir, after) {
+                        Ok(Some(item)) => self.items.push(item),
+                        Ok(None) => {}
+                        Err(d) => self.error(d),
+                    },
+                }
+                continue;
+            }
+            match self.element(&cx) {
+                Ok(e) => self.items.push(Item::Element(e)),
+                Err(d) => self.error(d),
+            }
+        }
+        if let Some(start) = in_control {
+            self.error(
+                Diagnostic::warning(codes::IGNORED, "unterminated `.control` block ignored")
+                    .at(start)
+                    .help("close it with .endc"),
+            );
+        }
+    }
+
+    fn include(&mut self, cx: &CardCtx, after: usize, base: Option<&Path>, depth: usize) {
+        let toks = match lex::tokens(&cx.card.text, after) {
+            Ok(t) => t,
+            Err(e) => return self.error(cx.lex_err(e)),
+        };
+        let (path_text, span) = match toks.as_slice() {
+            [t] => match &t.kind {
+                TokKind::Word(w) => (w.clone(), cx.tspan(t)),
+                TokKind::Str(s) => (s.clone(), cx.tspan(t)),
+                TokKind::Expr { text, .. } => (text.clone(), cx.tspan(t)),
+                _ => {
+                    return self.error(
+                        Diagnostic::error(codes::MISSING_FIELD, "`.include` needs a file name")
+                            .at(cx.card.full_span())
+                            .help("write .include \"file.cir\""),
+                    )
+                }
+            },
+            [] => {
+                return self.error(
+                    Diagnostic::error(codes::MISSING_FIELD, "`.include` needs a file name")
+                        .at(cx.card.full_span())
+                        .help("write .include \"file.cir\""),
+                )
+            }
+            [_, extra, ..] => {
+                return self.error(
+                    Diagnostic::error(
+                        codes::EXTRA_TOKENS,
+                        "`.include` takes exactly one file name",
+                    )
+                    .at(cx.tspan(extra))
+                    .help("quote a path that contains blanks: .include \"my file.cir\""),
+                )
+            }
+        };
+        if depth + 1 > MAX_INCLUDE_DEPTH {
+            return self.error(
+                Diagnostic::error(
+                    codes::INCLUDE_DEPTH,
+                    format!("`.include` nested deeper than {MAX_INCLUDE_DEPTH} files"),
+                )
+                .at(span),
+            );
+        }
+        let rel = PathBuf::from(&path_text);
+        let full = if rel.is_absolute() {
+            rel
+        } else {
+            base.map(|b| b.join(&rel)).unwrap_or(rel)
+        };
+        let canon = match std::fs::canonicalize(&full) {
+            Ok(c) => c,
+            Err(e) => {
+                return self.error(
+                    Diagnostic::error(
+                        codes::INCLUDE_MISSING,
+                        format!("cannot open included file `{}`: {e}", full.display()),
+                    )
+                    .at(span)
+                    .label("included here")
+                    .help("include paths are relative to the file that includes them"),
+                )
+            }
+        };
+        if let Some(pos) = self.stack.iter().position(|p| *p == canon) {
+            let chain: Vec<String> = self.stack[pos..]
+                .iter()
+                .chain(std::iter::once(&canon))
+                .map(|p| p.display().to_string())
+                .collect();
+            return self.error(
+                Diagnostic::error(
+                    codes::INCLUDE_CYCLE,
+                    format!("`.include` cycle: `{}` includes itself", full.display()),
+                )
+                .at(span)
+                .label("this include closes the cycle")
+                .note(format!("chain: {}", chain.join(" -> ")))
+                .help("remove one of the .include cards of the cycle"),
+            );
+        }
+        let text = match std::fs::read(&canon) {
+            Ok(b) => String::from_utf8_lossy(&b).into_owned(),
+            Err(e) => {
+                return self.error(
+                    Diagnostic::error(
+                        codes::INCLUDE_MISSING,
+                        format!("cannot read included file `{}`: {e}", full.display()),
+                    )
+                    .at(span),
+                )
+            }
+        };
+        let fid: FileId = self
+            .sources
+            .add(full.display().to_string(), Some(canon.clone()), text);
+        let text = self.sources.file(fid).text.clone();
+        let (_, cards) = lex::cards(fid, &text, false);
+        self.stack.push(canon.clone());
+        let inc_base = canon.parent().map(Path::to_path_buf);
+        self.run(cards, inc_base.as_deref(), depth + 1);
+        self.stack.pop();
+    }
+
+    fn directive(
+        &mut self,
+        cx: &CardCtx,
+        dir: &str,
+        after: usize,
+    ) -> Result<Option<Item>, Diagnostic> {
+        let card = cx.card;
+        let dspan = card.span(0, after);
+        match dir {
+            "title" => {
+                self.title_override = Some(card.text[after..].trim().to_string());
+                Ok(None)
+            }
+            "param" => parse_params(cx, after).map(|p| Some(Item::Param(p))),
+            "func" => parse_func(cx, after).map(|f| Some(Item::Func(f))),
+            "model" => parse_model(cx, after).map(|m| Some(Item::Model(m))),
+            "ic" => parse_ic(cx, after).map(|v| Some(Item::Ic(v))),
+            "op" => {
+                let toks = lex::tokens(&card.text, after).map_err(|e| cx.lex_err(e))?;
+                if let Some(t) = toks.first() {
+                    return Err(Diagnostic::error(codes::EXTRA_TOKENS, "`.op` takes no arguments")
+                        .at(cx.tspan(t))
+                        .help("remove what follows .op"));
+                }
+                Ok(Some(Item::Op(dspan)))
+            }
+            "dc" => {
+                let toks = lex::tokens(&card.text, after).map_err(|e| cx.lex_err(e))?;
+                if toks.len() < 4 {
+                    return Err(Diagnostic::error(codes::MISSING_FIELD, "`.dc` needs a source name, start, stop and step")
+                        .at(card.full_span())
+                        .help("write .dc V1 0 5 0.1"));
+                }
+                if toks.len() > 4 {
+                    self.error(
+                        Diagnostic::warning(codes::IGNORED, "only the first sweep of `.dc` is used; the nested sweep is ignored")
+                            .at(cx.span(toks[4].lo, toks.last().unwrap().hi)),
+                    );
+                }
+                let source = cx.name(&toks[0]).ok_or_else(|| {
+                    Diagnostic::error(codes::BAD_VALUE, "expected the name of a V or I source to sweep")
+                        .at(cx.tspan(&toks[0]))
+                })?;
+                Ok(Some(Item::Dc(DcDef {
+                    source,
+                    start: cx.value(&toks[1], "the sweep start")?,
+                    stop: cx.value(&toks[2], "the sweep stop")?,
+                    step: cx.value(&toks[3], "the sweep step")?,
+                    span: card.full_span(),
+                })))
+            }
+            "tran" => {
+                let toks = lex::tokens(&card.text, after).map_err(|e| cx.lex_err(e))?;
+                let mut vals = Vec::new();
+                let mut uic = false;
+                for t in &toks {
+                    if t.word().is_some_and(|w| w.eq_ignore_ascii_case("uic")) {
+                        uic = true;
+                        continue;
+                    }
+                    if vals.len() == 4 {
+                        return Err(Diagnostic::error(codes::EXTRA_TOKENS, "too many values for `.tran`")
+                            .at(cx.tspan(t))
+                            .help("write .tran tstep tstop [tstart [tmax]] [uic]"));
+                    }
+                    vals.push(cx.value(t, "a time")?);
+                }
+                if vals.len() < 2 {
+                    return Err(Diagnostic::error(codes::MISSING_FIELD, "`.tran` needs at least tstep and tstop")
+                        .at(card.full_span())
+                        .help("write .tran 0.01 10"));
+                }
+                let mut it = vals.into_iter();
+                Ok(Some(Item::Tran(TranDef {
+                    tstep: it.next().unwrap(),
+                    tstop: it.next().unwrap(),
+                    tstart: it.next(),
+                    tmax: it.next(),
+                    uic,
+                    span: card.full_span(),
+                })))
+            }
+            "options" | "option" | "opt" | "opts" => {
+                let toks = lex::tokens(&card.text, after).map_err(|e| cx.lex_err(e))?;
+                let mut out = Vec::new();
+                let mut i = 0;
+                while i < toks.len() {
+                    let t = &toks[i];
+                    if matches!(t.kind, TokKind::Comma | TokKind::LParen | TokKind::RParen) {
+                        i += 1;
+                        continue;
+                    }
+                    let name = cx.name(t).ok_or_else(|| {
+                        Diagnostic::error(codes::BAD_PARAM, "expected an option name")
+                            .at(cx.tspan(t))
+                            .help("write .options reltol=1e-6")
+                    })?;
+                    if toks.get(i + 1).map(|t| &t.kind) == Some(&TokKind::Eq) {
+                        let Some(v) = toks.get(i + 2) else {
+                            return Err(Diagnostic::error(codes::BAD_PARAM, format!("option `{}` has no value", name.text))
+                                .at(name.span));
+                        };
+                        out.push(OptionDef {
+                            name,
+                            value: Some(cx.value(v, "an option value")?),
+                        });
+                        i += 3;
+                    } else {
+                        out.push(OptionDef { name, value: None });
+                        i += 1;
+                    }
+                }
+                Ok(Some(Item::Options(out)))
+            }
+            "save" | "print" | "plot" | "probe" | "meas" | "measure" | "temp" | "width" | "four" | "global"
+            | "csparam" | "nodeset" | "endl" => {
+                self.error(
+                    Diagnostic::warning(codes::IGNORED, format!("`.{dir}` is ignored by sncircuit"))
+                        .at(dspan)
+                        .note("sncircuit writes every node to its CSV output; use --nodes to choose"),
+                );
+                Ok(None)
+            }
+            "endc" => Err(Diagnostic::error(codes::UNKNOWN_DIRECTIVE, "`.endc` without `.control`")
+                .at(dspan)
+                .help("remove it")),
+            "subckt" | "ends" | "lib" | "if" | "else" | "elseif" | "endif" | "connect" => {
+                Err(Diagnostic::error(codes::UNSUPPORTED_DIRECTIVE, format!("`.{dir}` is not supported by sncircuit"))
+                    .at(dspan)
+                    .label("not supported")
+                    .help("flatten the deck: sncircuit netlists are flat lists of edges, capacitors and sources"))
+            }
+            "ac" | "noise" | "tf" | "sens" | "pz" | "disto" | "pss" | "sp" => {
+                Err(Diagnostic::error(codes::UNSUPPORTED_DIRECTIVE, format!("analysis `.{dir}` is not supported"))
+                    .at(dspan)
+                    .label("not supported")
+                    .help("sncircuit runs .op, .dc and .tran"))
+            }
+            _ => Err(Diagnostic::error(codes::UNKNOWN_DIRECTIVE, format!("unknown directive `.{dir}`"))
+                .at(dspan)
+                .label("unknown")
+                .help(suggest(dir, DIRECTIVES).map_or_else(
+                    || "known directives: .title .param .func .include .model .ic .op .dc .tran .options .end".to_string(),
+                    |s| format!("did you mean `.{s}`?"),
+                ))),
+        }
+    }
+
+    fn element(&mut self, cx: &CardCtx) -> Result<Element, Diagnostic> {
+        let card = cx.card;
+        let first = card.text.chars().next().unwrap_or(' ');
+        let kind = match first.to_ascii_lowercase() {
+            'r' => ElementKind::R,
+            'c' => ElementKind::C,
+            'v' => ElementKind::V,
+            'i' => ElementKind::I,
+            'b' => ElementKind::B,
+            c => {
+                let wl = card
+                    .text
+                    .find(char::is_whitespace)
+                    .unwrap_or(card.text.len());
+                let what = match c {
+                    'l' => "inductors (L)",
+                    'e' | 'f' | 'g' | 'h' => "controlled sources (E, F, G, H)",
+                    'd' => "diodes (D); use `.model NAME tunnel(...)` or a B-source edge",
+                    'q' | 'j' | 'm' | 'z' => "transistors",
+                    'x' => "subcircuit instances (X)",
+                    'k' => "coupled inductors (K)",
+                    't' | 'o' | 'u' => "transmission lines",
+                    's' | 'w' => "switches",
+                    'a' => "XSPICE code models (A)",
+                    _ => "",
+                };
+                let msg = if what.is_empty() {
+                    format!(
+                        "`{}` is not an element, directive or comment",
+                        &card.text[..wl]
+                    )
+                } else {
+                    format!("{what} are not supported")
+                };
+                return Err(Diagnostic::error(codes::UNSUPPORTED_ELEMENT, msg)
+                    .at(card.span(0, wl))
+                    .label("unsupported element")
+                    .help("sncircuit elements: R (edge), C (node capacitance), V, I (DC sources), B (behavioural edge I={expr})"));
+            }
+        };
+        let toks = lex::tokens(&card.text, 0).map_err(|e| cx.lex_err(e))?;
+        let name = cx.name(&toks[0]).ok_or_else(|| {
+            Diagnostic::error(codes::BAD_VALUE, "expected an element name").at(cx.tspan(&toks[0]))
+        })?;
+        let letter = match kind {
+            ElementKind::R => "resistor",
+            ElementKind::C => "capacitor",
+            ElementKind::V => "voltage source",
+            ElementKind::I => "current source",
+            ElementKind::B => "behavioural source",
+        };
+        // Two nodes, as words.
+        let mut nodes = Vec::new();
+        for k in 1..=2 {
+            match toks.get(k) {
+                Some(t)
+                    if t.word().is_some()
+                        && toks.get(k + 1).map(|t| &t.kind) != Some(&TokKind::Eq) =>
+                {
+                    nodes.push(cx.name(t).unwrap())
+                }
+                other => {
+                    let span = other.map(|t| cx.tspan(t)).unwrap_or_else(|| {
+                        let end = card.text.len();
+                        card.span(end, end)
+                    });
+                    return Err(Diagnostic::error(
+                        codes::MISSING_FIELD,
+                        format!("{letter} `{}` needs two nodes", name.text),
+                    )
+                    .at(span)
+                    .label(if k == 1 {
+                        "expected the first node here"
+                    } else {
+                        "expected the second node here"
+                    })
+                    .help(match kind {
+                        ElementKind::R => "write R1 node1 node2 value (or a model name)",
+                        ElementKind::C => "write C1 node 0 value",
+                        ElementKind::V | ElementKind::I => "write V1 n+ n- [DC] value",
+                        ElementKind::B => "write B1 n+ n- I={expression of V(n+,n-)}",
+                    }));
+                }
+            }
+        }
+        let rest = &toks[3..];
+        let mut el = Element {
+            kind,
+            name: name.clone(),
+            nodes,
+            value: None,
+            model: None,
+            params: Vec::new(),
+            span: card.full_span(),
+        };
+        match kind {
+            ElementKind::B => {
+                // B n+ n- I=expr: the expression is the rest of the card.
+                let Some(t) = rest.first() else {
+                    return Err(Diagnostic::error(
+                        codes::MISSING_FIELD,
+                        format!("behavioural source `{}` needs I=expression", name.text),
+                    )
+                    .at(card.full_span())
+                    .help("write B1 a b I={3*pwr(V(a,b),0.4)}"));
+                };
+                let key = t.word().map(str::to_ascii_lowercase);
+                if rest.get(1).map(|t| &t.kind) != Some(&TokKind::Eq)
+                    || !matches!(key.as_deref(), Some("i") | Some("v"))
+                {
+                    return Err(Diagnostic::error(
+                        codes::MISSING_FIELD,
+                        format!("behavioural source `{}` needs I=expression", name.text),
+                    )
+                    .at(cx.tspan(t))
+                    .label("expected `I=`")
+                    .help("write B1 a b I={3*pwr(V(a,b),0.4)}"));
+                }
+                if key.as_deref() == Some("v") {
+                    return Err(Diagnostic::error(
+                        codes::UNSUPPORTED_SOURCE,
+                        "behavioural voltage sources (B ... V=) are not supported",
+                    )
+                    .at(cx.tspan(t))
+                    .label("V= source")
+                    .help(
+                        "an edge is a voltage-controlled current: write I={expression of V(n+,n-)}",
+                    ));
+                }
+                let start = rest[1].hi;
+                let raw = &card.text[start..];
+                let lead = raw.len() - raw.trim_start().len();
+                let mut body = raw.trim();
+                let mut base = start + lead;
+                if body.len() >= 2 && body.starts_with('\'') && body.ends_with('\'') {
+                    body = &body[1..body.len() - 1];
+                    base += 1;
+                }
+                if body.is_empty() {
+                    return Err(Diagnostic::error(
+                        codes::MISSING_FIELD,
+                        "empty expression after `I=`",
+                    )
+                    .at(cx.tspan(&rest[1]))
+                    .help("write I={3*pwr(V(a,b),0.4)}"));
+                }
+                let e = expr::parse(body, base).map_err(|e| cx.expr_err(e))?;
+                el.value = Some(cx.sexpr(&e));
+            }
+            ElementKind::V | ElementKind::I => {
+                let mut i = 0;
+                if rest
+                    .first()
+                    .and_then(|t| t.word())
+                    .is_some_and(|w| w.eq_ignore_ascii_case("dc"))
+                {
+                    i = 1;
+                }
+                let Some(t) = rest.get(i) else {
+                    return Err(Diagnostic::error(
+                        codes::MISSING_FIELD,
+                        format!("{letter} `{}` has no value", name.text),
+                    )
+                    .at(card.full_span())
+                    .help("write V1 a 0 DC 5"));
+                };
+                if let Some(w) = t.word() {
+                    let lw = w.to_ascii_lowercase();
+                    if matches!(
+                        lw.as_str(),
+                        "ac" | "pulse"
+                            | "sin"
+                            | "pwl"
+                            | "exp"
+                            | "sffm"
+                            | "am"
+                            | "trnoise"
+                            | "trrandom"
+                    ) {
+                        return Err(Diagnostic::error(
+                            codes::UNSUPPORTED_SOURCE,
+                            format!("`{w}` sources are not supported; only DC values"),
+                        )
+                        .at(cx.tspan(t))
+                        .label("time-dependent or AC specification")
+                        .help("sncircuit sources are DC: write V1 a 0 DC 5"));
+                    }
+                }
+                el.value = Some(cx.value(t, "a source value")?);
+                if let Some(extra) = rest.get(i + 1) {
+                    let w = extra.word().map(str::to_ascii_lowercase);
+                    if matches!(
+                        w.as_deref(),
+                        Some("ac" | "pulse" | "sin" | "pwl" | "exp" | "sffm" | "am")
+                    ) {
+                        return Err(Diagnostic::error(
+                            codes::UNSUPPORTED_SOURCE,
+                            "only the DC part of a source is supported",
+                        )
+                        .at(cx.span(extra.lo, rest.last().unwrap().hi))
+                        .label("AC or transient specification")
+                        .help("remove it; sncircuit sources are DC"));
+                    }
+                    return Err(Diagnostic::error(
+                        codes::EXTRA_TOKENS,
+                        format!(
+                            "unexpected `{}` after the source value",
+                            &card.text[extra.lo..extra.hi]
+                        ),
+                    )
+                    .at(cx.span(extra.lo, rest.last().unwrap().hi))
+                    .help("a DC source is written V1 n+ n- [DC] value"));
+                }
+            }
+            ElementKind::R | ElementKind::C => {
+                let mut i = 0;
+                if let Some(t) = rest.first() {
+                    let is_param = rest.get(1).map(|t| &t.kind) == Some(&TokKind::Eq);
+                    if !is_param {
+                        match &t.kind {
+                            TokKind::Word(w) if lex::spice_number(w).is_none() => {
+                                if kind == ElementKind::C {
+                                    return Err(cx.value(t, "a capacitance").unwrap_err());
+                                }
+                                // A model name.
+                                el.model = cx.name(t);
+                            }
+                            _ => {
+                                el.value = Some(cx.value(
+                                    t,
+                                    if kind == ElementKind::R {
+                                        "a resistance"
+                                    } else {
+                                        "a capacitance"
+                                    },
+                                )?)
+                            }
+                        }
+                        i = 1;
+                    }
+                }
+                el.params = cx.params(&rest[i..], letter)?;
+                if el.value.is_none() && el.model.is_none() {
+                    // `r=` / `c=` forms.
+                    let key = if kind == ElementKind::R {
+                        ["r", "resistance"]
+                    } else {
+                        ["c", "capacitance"]
+                    };
+                    if let Some(pos) = el
+                        .params
+                        .iter()
+                        .position(|p| key.contains(&p.name.text.as_str()))
+                    {
+                        el.value = Some(el.params.remove(pos).value);
+                    } else {
+                        return Err(Diagnostic::error(
+                            codes::MISSING_FIELD,
+                            format!("{letter} `{}` has no value", name.text),
+                        )
+                        .at(card.full_span())
+                        .label("no value")
+                        .help(if kind == ElementKind::R {
+                            "write R1 a b 1k, R1 a b {expr}, or R1 a b MODEL with a .model card"
+                        } else {
+                            "write C1 a 0 1u"
+                        }));
+                    }
+                }
+            }
+        }
+        Ok(el)
+    }
+}
+
+const DIRECTIVES: &[&str] = &[
+    "title", "param", "func", "include", "model", "ic", "op", "dc", "tran", "options", "end",
+];
+
+/// The closest candidate within edit distance 2.
+pub fn suggest<'a>(word: &str, candidates: &[&'a str]) -> Option<&'a str> {
+    candidates
+        .iter()
+        .map(|c| (edit_distance(word, c), *c))
+        .filter(|(d, _)| *d <= 2)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let a: Vec<char> = a.chars().collect();
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for i in 1..=a.len() {
+        let mut cur = vec![i; b.len() + 1];
+        for j in 1..=b.len() {
+            let sub = prev[j - 1] + usize::from(a[i - 1] != b[j - 1]);
+            cur[j] = sub.min(prev[j] + 1).min(cur[j - 1] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// `.param a=1 b={a*2} c = 3*a` (commas optional).
+fn parse_params(cx: &CardCtx, after: usize) -> Result<Vec<Param>, Diagnostic> {
+    let text = cx.card.text.as_str();
+    let mut out = Vec::new();
+    let mut pos = after;
+    loop {
+        let rest = &text[pos..];
+        let trimmed = rest.trim_start_matches(|c: char| c.is_whitespace() || c == ',');
+        pos += rest.len() - trimmed.len();
+        if trimmed.is_empty() {
+            break;
+        }
+        let nlen = trimmed
+            .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+            .unwrap_or(trimmed.len());
+        if nlen == 0 || !trimmed.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_') {
+            return Err(
+                Diagnostic::error(codes::BAD_PARAM, "expected a parameter name")
+                    .at(cx.span(pos, pos + 1))
+                    .label("not a name")
+                    .help("write .param name=value"),
+            );
+        }
+        let name = Name {
+            text: trimmed[..nlen].to_ascii_lowercase(),
+            span: cx.span(pos, pos + nlen),
+        };
+        pos += nlen;
+        let rest = &text[pos..];
+        let t = rest.trim_start();
+        pos += rest.len() - t.len();
+        let Some(t) = t.strip_prefix('=') else {
+            return Err(Diagnostic::error(
+                codes::BAD_PARAM,
+                format!("`.param {}` has no `=`", name.text),
+            )
+            .at(name.span)
+            .label("expected `=` after this")
+            .help("write .param name=value"));
+        };
+        pos += 1;
+        let lead = t.len() - t.trim_start().len();
+        pos += lead;
+        let t = t.trim_start();
+        if t.is_empty() {
+            return Err(Diagnostic::error(
+                codes::BAD_PARAM,
+                format!("parameter `{}` has no value", name.text),
+            )
+            .at(name.span)
+            .help("write a value or {expression} after `=`"));
+        }
+        let (e, used) = if let Some(inner) = t.strip_prefix('\'') {
+            let Some(end) = inner.find('\'') else {
+                return Err(
+                    Diagnostic::error(codes::LEX, "unclosed quote `'`").at(cx.span(pos, pos + 1))
+                );
+            };
+            let e = expr::parse(&inner[..end], pos + 1).map_err(|e| cx.expr_err(e))?;
+            (e, end + 2)
+        } else {
+            let (e, rest) = expr::parse_prefix(t, pos).map_err(|e| cx.expr_err(e))?;
+            (e, t.len() - rest.len())
+        };
+        out.push(Param {
+            name,
+            value: cx.sexpr(&e),
+        });
+        pos += used;
+        // Something must separate definitions.
+        let rest = &text[pos..];
+        if !rest.is_empty() && !rest.starts_with(|c: char| c.is_whitespace() || c == ',') {
+            return Err(Diagnostic::error(
+                codes::EXPR_SYNTAX,
+                "unexpected text after the parameter value",
+            )
+            .at(cx.span(pos, pos + 1))
+            .help("separate definitions with blanks: .param a=1 b=2"));
+        }
+    }
+    if out.is_empty() {
+        return Err(
+            Diagnostic::error(codes::MISSING_FIELD, "`.param` defines nothing")
+                .at(cx.card.full_span())
+                .help("write .param name=value"),
+        );
+    }
+    Ok(out)
+}
+
+/// `.func name(a,b) {body}` or `.func name(a,b) = body`.
+fn parse_func(cx: &CardCtx, after: usize) -> Result<FuncDef, Diagnostic> {
+    let text = cx.card.text.as_str();
+    let rest = &text[after..];
+    let t = rest.trim_start();
+    let mut pos = after + (rest.len() - t.len());
+    let nlen = t
+        .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .unwrap_or(t.len());
+    if nlen == 0 {
+        return Err(
+            Diagnostic::error(codes::MISSING_FIELD, "`.func` needs a name")
+                .at(cx.card.full_span())
+                .help("write .func name(x) {expression of x}"),
+        );
+    }
+    let name = Name {
+        text: t[..nlen].to_ascii_lowercase(),
+        span: cx.span(pos, pos + nlen),
+    };
+    pos += nlen;
+    let r = &text[pos..];
+    let t = r.trim_start();
+    pos += r.len() - t.len();
+    let Some(t) = t.strip_prefix('(') else {
+        return Err(Diagnostic::error(
+            codes::MISSING_FIELD,
+            format!("`.func {}` needs an argument list", name.text),
+        )
+        .at(name.span)
+        .label("expected `(` after the name")
+        .help("write .func name(x) {expression of x}"));
+    };
+    pos += 1;
+    let Some(close) = t.find(')') else {
+        return Err(
+            Diagnostic::error(codes::LEX, "unclosed `(` in the argument list")
+                .at(cx.span(pos - 1, pos))
+                .help("write .func name(x, y) {…}"),
+        );
+    };
+    let mut args = Vec::new();
+    let mut apos = pos;
+    for a in t[..close].split(',') {
+        let lead = a.len() - a.trim_start().len();
+        let an = a.trim();
+        if an.is_empty() && close == 0 {
+            break;
+        }
+        if an.is_empty()
+            || !an.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+            || an.starts_with(|c: char| c.is_ascii_digit())
+        {
+            return Err(Diagnostic::error(
+                codes::BAD_PARAM,
+                format!("`{an}` is not a valid argument name"),
+            )
+            .at(cx.span(apos + lead, apos + lead + an.len().max(1)))
+            .help("argument names are identifiers: .func f(x, y) {x*y}"));
+        }
+        args.push(Name {
+            text: an.to_ascii_lowercase(),
+            span: cx.span(apos + lead, apos + lead + an.len()),
+        });
+        apos += a.len() + 1;
+    }
+    pos += close + 1;
+    let r = &text[pos..];
+    let mut t = r.trim_start();
+    pos += r.len() - t.len();
+    if let Some(x) = t.strip_prefix('=') {
+        let lead = x.len() - x.trim_start().len();
+        pos += 1 + lead;
+        t = x.trim_start();
+    }
+    if t.is_empty() {
+        return Err(Diagnostic::error(
+            codes::MISSING_FIELD,
+            format!("`.func {}` has no body", name.text),
+        )
+        .at(name.span)
+        .help("write .func name(x) {expression of x}"));
+    }
+    let (body, base) = if t.len() >= 2 && t.starts_with('\'') && t.ends_with('\'') {
+        (&t[1..t.len() - 1], pos + 1)
+    } else {
+        (t, pos)
+    };
+    let e = expr::parse(body, base).map_err(|e| cx.expr_err(e))?;
+    Ok(FuncDef {
+        name,
+        args,
+        body: cx.sexpr(&e),
+        span: cx.card.full_span(),
+    })
+}
+
+/// `.model NAME FAMILY [(] k=v ... [)]`; for `pwl`: `(x,y) (x,y) ...` pairs,
+/// a flat `x y x y` list, or `file="table.csv"`.
+fn parse_model(cx: &CardCtx, after: usize) -> Result<ModelDef, Diagnostic> {
+    let toks = lex::tokens(&cx.card.text, after).map_err(|e| cx.lex_err(e))?;
+    let help = "write .model NAME FAMILY(param=value ...), e.g. .model fte power(w=3 alpha=0.4)";
+    let Some(nt) = toks.first() else {
+        return Err(
+            Diagnostic::error(codes::MISSING_FIELD, "`.model` needs a name and a family")
+                .at(cx.card.full_span())
+                .help(help),
+        );
+    };
+    let name = cx.name(nt).ok_or_else(|| {
+        Diagnostic::error(codes::BAD_VALUE, "expected a model name")
+            .at(cx.tspan(nt))
+            .help(help)
+    })?;
+    let Some(ft) = toks.get(1) else {
+        return Err(Diagnostic::error(
+            codes::MISSING_FIELD,
+            format!("`.model {}` needs a family", name.text),
+        )
+        .at(name.span)
+        .label("expected a family after the name")
+        .help(help));
+    };
+    let family = cx.name(ft).ok_or_else(|| {
+        Diagnostic::error(codes::BAD_VALUE, "expected a model family")
+            .at(cx.tspan(ft))
+            .help(help)
+    })?;
+    let rest = &toks[2..];
+    if family.text == "pwl" {
+        // file="..." or point pairs.
+        if rest
+            .iter()
+            .any(|t| t.word().is_some_and(|w| w.eq_ignore_ascii_case("file")))
+        {
+            let params_toks: Vec<&Tok> = rest
+                .iter()
+                .filter(|t| !matches!(t.kind, TokKind::LParen | TokKind::RParen | TokKind::Comma))
+                .collect();
+            if let [k, eq, v] = params_toks.as_slice() {
+                if k.word().is_some_and(|w| w.eq_ignore_ascii_case("file"))
+                    && eq.kind == TokKind::Eq
+                {
+                    let path = match &v.kind {
+                        TokKind::Str(s) => s.clone(),
+                        TokKind::Word(w) => w.clone(),
+                        _ => {
+                            return Err(Diagnostic::error(
+                                codes::BAD_VALUE,
+                                "expected a file name after file=",
+                            )
+                            .at(cx.tspan(v))
+                            .help("write file=\"table.csv\""))
+                        }
+                    };
+                    return Ok(ModelDef {
+                        name,
+                        family,
+                        params: vec![],
+                        table: ModelTable::File {
+                            path,
+                            span: cx.tspan(v),
+                        },
+                        span: cx.card.full_span(),
+                    });
+                }
+            }
+            return Err(Diagnostic::error(
+                codes::BAD_PARAM,
+                "a file-based pwl model takes only file=\"...\"",
+            )
+            .at(cx.card.full_span())
+            .help("write .model fe pwl file=\"fe.csv\""));
+        }
+        let vals: Vec<&Tok> = rest
+            .iter()
+            .filter(|t| !matches!(t.kind, TokKind::LParen | TokKind::RParen | TokKind::Comma))
+            .collect();
+        if vals.is_empty() {
+            return Err(Diagnostic::error(
+                codes::MISSING_FIELD,
+                format!("pwl model `{}` has no points", name.text),
+            )
+            .at(cx.card.full_span())
+            .help("write .model fe pwl (-1,-2) (0,0) (1,2)  or  .model fe pwl file=\"fe.csv\""));
+        }
+        if vals.len() % 2 == 1 {
+            return Err(Diagnostic::error(
+                codes::BAD_VALUE,
+                format!("pwl model `{}` has an odd number of values", name.text),
+            )
+            .at(cx.tspan(vals[vals.len() - 1]))
+            .label("this value has no partner")
+            .help("points are (tension, current) pairs"));
+        }
+        let mut pts = Vec::new();
+        for pair in vals.chunks(2) {
+            pts.push((
+                cx.value(pair[0], "a tension")?,
+                cx.value(pair[1], "a current")?,
+            ));
+        }
+        return Ok(ModelDef {
+            name,
+            family,
+            params: vec![],
+            table: ModelTable::Points(pts),
+            span: cx.card.full_span(),
+        });
+    }
+    let params = cx.params(rest, "model")?;
+    Ok(ModelDef {
+        name,
+        family,
+        params,
+        table: ModelTable::None,
+        span: cx.card.full_span(),
+    })
+}
+
+/// `.ic V(a)=1 V(b)={x}`.
+fn parse_ic(cx: &CardCtx, after: usize) -> Result<Vec<IcDef>, Diagnostic> {
+    let toks = lex::tokens(&cx.card.text, after).map_err(|e| cx.lex_err(e))?;
+    let help = "write .ic V(node)=value ...";
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < toks.len() {
+        let t = &toks[i];
+        if t.kind == TokKind::Comma {
+            i += 1;
+            continue;
+        }
+        let ok_v = t.word().is_some_and(|w| w.eq_ignore_ascii_case("v"));
+        let (Some(lp), Some(n), Some(rp), Some(eq), Some(v)) = (
+            toks.get(i + 1),
+            toks.get(i + 2),
+            toks.get(i + 3),
+            toks.get(i + 4),
+            toks.get(i + 5),
+        ) else {
+            return Err(Diagnostic::error(codes::BAD_PARAM, "malformed `.ic` entry")
+                .at(cx.span(t.lo, toks.last().unwrap().hi))
+                .help(help));
+        };
+        if !ok_v
+            || lp.kind != TokKind::LParen
+            || n.word().is_none()
+            || rp.kind != TokKind::RParen
+            || eq.kind != TokKind::Eq
+        {
+            return Err(Diagnostic::error(codes::BAD_PARAM, "malformed `.ic` entry")
+                .at(cx.span(t.lo, v.hi))
+                .label("expected V(node)=value")
+                .help(help));
+        }
+        out.push(IcDef {
+            node: cx.name(n).unwrap(),
+            value: cx.value(v, "an initial voltage")?,
+            span: cx.span(t.lo, v.hi),
+        });
+        i += 6;
+    }
+    if out.is_empty() {
+        return Err(
+            Diagnostic::error(codes::MISSING_FIELD, "`.ic` sets nothing")
+                .at(cx.card.full_span())
+                .help(help),
+        );
+    }
+    Ok(out)
+}
