@@ -1,1 +1,193 @@
-//! ngspice export
+//! Writes a [`Circuit`] as an ngspice deck that means the same circuit:
+//! explicit grounded capacitors for every node, linear edges as resistors,
+//! every other edge as a B-source `I=ψ(V(a,b))` built from the family's
+//! closed form (`pwr`, `pwl`, `tanh`, …), DC sources, `.ic`, `.options` and
+//! the analyses.
+
+use crate::circuit::*;
+use crate::family::{num, Family};
+use std::collections::HashSet;
+use std::fmt::Write;
+
+/// Export settings.
+#[derive(Debug, Clone, Default)]
+pub struct ExportOptions {
+    /// Replace `w·pwr(v, α)` (α < 1) by its linearisation for |v| < ε — the
+    /// hand surgery ngspice needs to evaluate these edges at zero tension.
+    /// This changes the circuit inside |v| < ε and is off by default.
+    pub linearize: Option<f64>,
+    /// Extra comment lines for the header.
+    pub note: Option<String>,
+}
+
+fn spice_name(prefix: char, name: &str, used: &mut HashSet<String>) -> String {
+    let mut base = if name.starts_with(prefix) {
+        name.to_string()
+    } else {
+        format!("{prefix}_{name}")
+    };
+    if used.contains(&base) {
+        let mut k = 2;
+        while used.contains(&format!("{base}_{k}")) {
+            k += 1;
+        }
+        base = format!("{base}_{k}");
+    }
+    used.insert(base.clone());
+    base
+}
+
+/// The ngspice deck text.
+pub fn to_ngspice(c: &Circuit, opts: &ExportOptions) -> String {
+    let mut out = String::with_capacity(64 * (c.edges.len() + c.nodes.len()) + 256);
+    let title = if c.title.is_empty() {
+        "sncircuit export"
+    } else {
+        c.title.as_str()
+    };
+    let _ = writeln!(out, "{title}");
+    let _ = writeln!(
+        out,
+        "* exported by sncircuit {}: same circuit, ngspice syntax",
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = writeln!(
+        out,
+        "* every node gets its grounded capacitor; edges are R or B elements"
+    );
+    if let Some(n) = &opts.note {
+        for l in n.lines() {
+            let _ = writeln!(out, "* {l}");
+        }
+    }
+    if let Some(eps) = opts.linearize {
+        let _ = writeln!(
+            out,
+            "* power-law edges with alpha < 1 are linearised for |v| < {}",
+            num(eps)
+        );
+    }
+    let mut used: HashSet<String> = HashSet::new();
+    for n in &c.nodes {
+        let name = spice_name('c', &format!("c_{}", n.name), &mut used);
+        let _ = writeln!(out, "{name} {} 0 {}", n.name, num(n.capacitance));
+    }
+    for e in &c.edges {
+        let (a, b) = (c.term_name(e.a), c.term_name(e.b));
+        let f = &e.func;
+        let params = f.params();
+        if f.family() == Family::Linear && params[0].1 != 0.0 {
+            let name = spice_name('r', &e.name, &mut used);
+            let _ = writeln!(out, "{name} {a} {b} {}", num(1.0 / params[0].1));
+            continue;
+        }
+        let v = format!("V({a},{b})");
+        let expr = match (f.family(), opts.linearize) {
+            (Family::Power, Some(eps)) if params[1].1 < 1.0 => {
+                let (w, al) = (params[0].1, params[1].1);
+                let g = w * eps.powf(al - 1.0);
+                format!(
+                    "(abs({v})<{} ? {}*{v} : {})",
+                    num(eps),
+                    crate::family::pnum(g),
+                    f.ngspice(&v)
+                )
+            }
+            _ => f.ngspice(&v),
+        };
+        let name = spice_name('b', &e.name, &mut used);
+        let _ = writeln!(out, "{name} {a} {b} I={{{expr}}}");
+    }
+    for s in &c.vsources {
+        let name = spice_name('v', &s.name, &mut used);
+        let _ = writeln!(
+            out,
+            "{name} {} {} DC {}",
+            c.term_name(s.pos),
+            c.term_name(s.neg),
+            num(s.value)
+        );
+    }
+    for s in &c.isources {
+        let name = spice_name('i', &s.name, &mut used);
+        let _ = writeln!(
+            out,
+            "{name} {} {} DC {}",
+            c.term_name(s.pos),
+            c.term_name(s.neg),
+            num(s.value)
+        );
+    }
+    let ics: Vec<String> = c
+        .nodes
+        .iter()
+        .filter_map(|n| n.ic.map(|v| format!("V({})={}", n.name, num(v))))
+        .collect();
+    for chunk in ics.chunks(8) {
+        let _ = writeln!(out, ".ic {}", chunk.join(" "));
+    }
+    let o = &c.options;
+    let _ = writeln!(
+        out,
+        ".options reltol={} abstol={} vntol={} gmin={} itl1={} itl4={} trtol={} chgtol={}",
+        num(o.reltol),
+        num(o.abstol),
+        num(o.vntol),
+        num(o.gmin),
+        o.itl1,
+        o.itl4,
+        num(o.trtol),
+        num(o.chgtol)
+    );
+    for a in &c.analyses {
+        match a {
+            Analysis::Op => {
+                let _ = writeln!(out, ".op");
+            }
+            Analysis::Dc {
+                source,
+                kind,
+                start,
+                stop,
+                step,
+                ..
+            } => {
+                let prefix = if *kind == SourceKind::Voltage {
+                    'v'
+                } else {
+                    'i'
+                };
+                let mut tmp = HashSet::new();
+                let _ = writeln!(
+                    out,
+                    ".dc {} {} {} {}",
+                    spice_name(prefix, source, &mut tmp),
+                    num(*start),
+                    num(*stop),
+                    num(*step)
+                );
+            }
+            Analysis::Tran {
+                tstep,
+                tstop,
+                tstart,
+                tmax,
+                uic,
+            } => {
+                let _ = write!(out, ".tran {} {}", num(*tstep), num(*tstop));
+                if *tstart != 0.0 || tmax.is_some() {
+                    let _ = write!(out, " {}", num(*tstart));
+                }
+                if let Some(m) = tmax {
+                    let _ = write!(out, " {}", num(*m));
+                }
+                if *uic || !ics.is_empty() {
+                    out.push_str(" uic");
+                }
+                out.push('\n');
+            }
+        }
+    }
+    out.push_str(".end\n");
+    out
+}

@@ -26,6 +26,7 @@ pub mod gen;
 pub use circuit::*;
 pub use elaborate::{elaborate, Elaborated};
 pub use family::{EdgeFn, EdgeFunction, EdgeTraits, Family, Sign, ZeroSet};
+pub use sncircuit_netlist as netlist;
 
 /// Parses and elaborates a netlist file.
 pub fn load(path: &std::path::Path) -> (sncircuit_netlist::Parsed, Elaborated) {

@@ -1,0 +1,539 @@
+//! The one small linear-system interface the solvers use: a symmetric
+//! sparsity pattern analysed once, then numeric factorisations and solves
+//! into reused buffers.
+//!
+//! Backends (chosen per pattern, see [`Backend`]):
+//! - sparse Cholesky LLᵀ (faer, AMD ordering) for symmetric positive definite
+//!   Jacobians (monotone edges);
+//! - sparse LU with partial pivoting (faer, COLAMD) when LLᵀ meets a
+//!   non-positive pivot (negative slopes: indefinite Jacobians);
+//! - Jacobi-preconditioned conjugate gradients for large patterns whose
+//!   Cholesky factor would fill in badly (expander-like random graphs); it
+//!   falls back to LU if it meets negative curvature.
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering,
+};
+use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuSymbolicParams, NumericLu, SymbolicLu};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+/// A symmetric pattern stored as its lower triangle (with the full diagonal)
+/// in compressed sparse columns with sorted row indices.
+#[derive(Debug, Clone)]
+pub struct SymPattern {
+    pub n: usize,
+    pub col_ptr: Vec<usize>,
+    pub row_idx: Vec<usize>,
+    diag: Vec<usize>,
+}
+
+impl SymPattern {
+    /// Builds the pattern from off-diagonal pairs (any order, duplicates
+    /// allowed); every diagonal entry is included.
+    pub fn new(n: usize, pairs: &[(usize, usize)]) -> SymPattern {
+        let mut cols: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for j in 0..n {
+            cols[j].push(j);
+        }
+        for &(a, b) in pairs {
+            if a == b {
+                continue;
+            }
+            let (i, j) = if a > b { (a, b) } else { (b, a) };
+            cols[j].push(i);
+        }
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        let mut diag = Vec::with_capacity(n);
+        col_ptr.push(0);
+        for (j, c) in cols.iter_mut().enumerate() {
+            c.sort_unstable();
+            c.dedup();
+            diag.push(row_idx.len());
+            debug_assert_eq!(c[0], j);
+            row_idx.extend_from_slice(c);
+            col_ptr.push(row_idx.len());
+        }
+        SymPattern {
+            n,
+            col_ptr,
+            row_idx,
+            diag,
+        }
+    }
+
+    pub fn nnz(&self) -> usize {
+        self.row_idx.len()
+    }
+
+    /// Position of entry (i, j) (either triangle) in the values array.
+    pub fn slot(&self, i: usize, j: usize) -> usize {
+        let (r, c) = if i >= j { (i, j) } else { (j, i) };
+        if r == c {
+            return self.diag[c];
+        }
+        let lo = self.col_ptr[c];
+        let hi = self.col_ptr[c + 1];
+        lo + self.row_idx[lo..hi]
+            .binary_search(&r)
+            .expect("entry in pattern")
+    }
+
+    pub fn diag_slot(&self, j: usize) -> usize {
+        self.diag[j]
+    }
+
+    /// y = A x for the symmetric matrix with these lower-triangle values.
+    pub fn matvec(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for j in 0..self.n {
+            let xj = x[j];
+            let mut acc = 0.0;
+            for p in self.col_ptr[j]..self.col_ptr[j + 1] {
+                let i = self.row_idx[p];
+                let a = values[p];
+                if i == j {
+                    acc += a * xj;
+                } else {
+                    acc += a * x[i];
+                    y[i] += a * xj;
+                }
+            }
+            y[j] += acc;
+        }
+    }
+}
+
+/// Which algorithm solves the systems.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    Cholesky,
+    Lu,
+    Cg,
+}
+
+/// How to pick the backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BackendChoice {
+    /// Cholesky unless its factor would be much denser than the matrix, then CG.
+    #[default]
+    Auto,
+    Direct,
+    Iterative,
+}
+
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum LinError {
+    #[error(
+        "the Jacobian is singular (pivot {index} of {n}); a part of the circuit may be floating"
+    )]
+    Singular { index: usize, n: usize },
+    #[error("the linear solver ran out of memory: {0}")]
+    Memory(String),
+    #[error(
+        "the iterative solver did not converge ({iters} iterations, relative residual {resid:.2e})"
+    )]
+    NoConvergence { iters: usize, resid: f64 },
+}
+
+/// Counters for reports and benchmarks.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct LinStats {
+    pub factorizations: usize,
+    pub solves: usize,
+    pub cg_iterations: usize,
+    /// Entries of the Cholesky factor (0 if not analysed).
+    pub factor_nnz: usize,
+}
+
+struct Lu {
+    symbolic: SymbolicLu<usize>,
+    numeric: NumericLu<usize, f64>,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    /// For each lower value: its positions in the full matrix.
+    map: Vec<(usize, usize)>,
+    values: Vec<f64>,
+    factor_mem: MemBuffer,
+    solve_mem: MemBuffer,
+}
+
+struct Chol {
+    symbolic: SymbolicCholesky<usize>,
+    l_values: Vec<f64>,
+    factor_mem: MemBuffer,
+    solve_mem: MemBuffer,
+}
+
+/// A reusable factorisation of matrices with one fixed pattern.
+pub struct LinSolver {
+    pattern: std::sync::Arc<SymPattern>,
+    chol: Option<Chol>,
+    lu: Option<Lu>,
+    backend: Backend,
+    /// Whether the current factorisation is LU (after a failed Cholesky).
+    current: Backend,
+    cg_diag: Vec<f64>,
+    cg_values: Vec<f64>,
+    work: Vec<f64>,
+    pub stats: LinStats,
+}
+
+/// Fill ratio beyond which `Auto` uses CG.
+const FILL_LIMIT: f64 = 25.0;
+/// Factor size beyond which `Auto` uses CG.
+const FACTOR_LIMIT: usize = 30_000_000;
+
+impl LinSolver {
+    pub fn new(
+        pattern: std::sync::Arc<SymPattern>,
+        choice: BackendChoice,
+    ) -> Result<LinSolver, LinError> {
+        let mut s = LinSolver {
+            pattern,
+            chol: None,
+            lu: None,
+            backend: Backend::Cholesky,
+            current: Backend::Cholesky,
+            cg_diag: Vec::new(),
+            cg_values: Vec::new(),
+            work: Vec::new(),
+            stats: LinStats::default(),
+        };
+        if choice == BackendChoice::Iterative {
+            s.backend = Backend::Cg;
+            s.current = Backend::Cg;
+            return Ok(s);
+        }
+        let p = &s.pattern;
+        let sym = unsafe {
+            SymbolicSparseColMatRef::new_unchecked(p.n, p.n, &p.col_ptr, None, &p.row_idx)
+        };
+        let symbolic = factorize_symbolic_cholesky(
+            sym,
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| LinError::Memory(format!("{e:?}")))?;
+        let len = symbolic.len_val();
+        s.stats.factor_nnz = len;
+        if choice == BackendChoice::Auto
+            && (len as f64 > FILL_LIMIT * p.nnz() as f64 && len > FACTOR_LIMIT / 10
+                || len > FACTOR_LIMIT)
+        {
+            s.backend = Backend::Cg;
+            s.current = Backend::Cg;
+            return Ok(s);
+        }
+        let factor_mem = MemBuffer::try_new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+        )
+        .map_err(|_| LinError::Memory("Cholesky workspace".into()))?;
+        let solve_mem = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq))
+            .map_err(|_| LinError::Memory("solve workspace".into()))?;
+        s.chol = Some(Chol {
+            l_values: vec![0.0; len],
+            symbolic,
+            factor_mem,
+            solve_mem,
+        });
+        Ok(s)
+    }
+
+    pub fn pattern(&self) -> &SymPattern {
+        &self.pattern
+    }
+
+    /// The backend used by the last factorisation.
+    pub fn backend(&self) -> Backend {
+        self.current
+    }
+
+    fn build_lu(&mut self) -> Result<(), LinError> {
+        let p = &*self.pattern;
+        let n = p.n;
+        // Full pattern: count entries per column.
+        let mut cols: Vec<Vec<(usize, usize, bool)>> = vec![Vec::new(); n]; // (row, lower value index, is_transpose)
+        for j in 0..n {
+            for q in p.col_ptr[j]..p.col_ptr[j + 1] {
+                let i = p.row_idx[q];
+                cols[j].push((i, q, false));
+                if i != j {
+                    cols[i].push((j, q, true));
+                }
+            }
+        }
+        let mut col_ptr = vec![0usize];
+        let mut row_idx = Vec::new();
+        let mut map = vec![(usize::MAX, usize::MAX); p.nnz()];
+        for c in cols.iter_mut() {
+            c.sort_unstable_by_key(|e| e.0);
+            for &(i, q, t) in c.iter() {
+                let pos = row_idx.len();
+                row_idx.push(i);
+                if t {
+                    map[q].1 = pos;
+                } else {
+                    map[q].0 = pos;
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+        let sym = unsafe { SymbolicSparseColMatRef::new_unchecked(n, n, &col_ptr, None, &row_idx) };
+        let symbolic = factorize_symbolic_lu(sym, LuSymbolicParams::default())
+            .map_err(|e| LinError::Memory(format!("{e:?}")))?;
+        let factor_mem = MemBuffer::try_new(
+            symbolic.factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default()),
+        )
+        .map_err(|_| LinError::Memory("LU workspace".into()))?;
+        let solve_mem = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq))
+            .map_err(|_| LinError::Memory("LU solve workspace".into()))?;
+        let nnz = row_idx.len();
+        self.lu = Some(Lu {
+            symbolic,
+            numeric: NumericLu::new(),
+            col_ptr,
+            row_idx,
+            map,
+            values: vec![0.0; nnz],
+            factor_mem,
+            solve_mem,
+        });
+        Ok(())
+    }
+
+    fn factor_lu(&mut self, values: &[f64]) -> Result<(), LinError> {
+        if self.lu.is_none() {
+            self.build_lu()?;
+        }
+        let n = self.pattern.n;
+        let lu = self.lu.as_mut().unwrap();
+        for (q, &(a, b)) in lu.map.iter().enumerate() {
+            lu.values[a] = values[q];
+            if b != usize::MAX {
+                lu.values[b] = values[q];
+            }
+        }
+        let mat = SparseColMatRef::new(
+            unsafe { SymbolicSparseColMatRef::new_unchecked(n, n, &lu.col_ptr, None, &lu.row_idx) },
+            &lu.values,
+        );
+        lu.symbolic
+            .factorize_numeric_lu(
+                &mut lu.numeric,
+                mat,
+                Par::Seq,
+                MemStack::new(&mut lu.factor_mem),
+                Default::default(),
+            )
+            .map_err(|_| LinError::Singular { index: 0, n })?;
+        self.current = Backend::Lu;
+        Ok(())
+    }
+
+    /// Numeric factorisation of the matrix with these lower-triangle values.
+    pub fn factor(&mut self, values: &[f64]) -> Result<(), LinError> {
+        debug_assert_eq!(values.len(), self.pattern.nnz());
+        self.stats.factorizations += 1;
+        if self.backend == Backend::Cg {
+            self.cg_values.clear();
+            self.cg_values.extend_from_slice(values);
+            let p = &*self.pattern;
+            self.cg_diag.resize(p.n, 0.0);
+            for j in 0..p.n {
+                let d = values[p.diag_slot(j)];
+                self.cg_diag[j] = if d > 0.0 { 1.0 / d } else { 0.0 };
+            }
+            if self.cg_diag.iter().any(|d| *d == 0.0) {
+                // Not SPD: solve directly.
+                return self.factor_lu(values);
+            }
+            self.current = Backend::Cg;
+            return Ok(());
+        }
+        let n = self.pattern.n;
+        if let Some(ch) = self.chol.as_mut() {
+            let p = &*self.pattern;
+            let mat = SparseColMatRef::new(
+                unsafe {
+                    SymbolicSparseColMatRef::new_unchecked(n, n, &p.col_ptr, None, &p.row_idx)
+                },
+                values,
+            );
+            let r = ch.symbolic.factorize_numeric_llt(
+                &mut ch.l_values,
+                mat,
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut ch.factor_mem),
+                Default::default(),
+            );
+            if r.is_ok() {
+                self.current = Backend::Cholesky;
+                return Ok(());
+            }
+        }
+        self.factor_lu(values)
+    }
+
+    /// Solves A x = rhs in place with the last factorisation.
+    pub fn solve(&mut self, rhs: &mut [f64]) -> Result<(), LinError> {
+        self.stats.solves += 1;
+        let n = self.pattern.n;
+        match self.current {
+            Backend::Cholesky => {
+                let ch = self.chol.as_mut().expect("factored");
+                let llt = faer::sparse::linalg::cholesky::LltRef::new(&ch.symbolic, &ch.l_values);
+                llt.solve_in_place_with_conj(
+                    Conj::No,
+                    MatMut::from_column_major_slice_mut(rhs, n, 1),
+                    Par::Seq,
+                    MemStack::new(&mut ch.solve_mem),
+                );
+            }
+            Backend::Lu => {
+                let lu = self.lu.as_mut().expect("factored");
+                let r = faer::sparse::linalg::lu::LuRef::new_unchecked(&lu.symbolic, &lu.numeric);
+                r.solve_in_place_with_conj(
+                    Conj::No,
+                    MatMut::from_column_major_slice_mut(rhs, n, 1),
+                    Par::Seq,
+                    MemStack::new(&mut lu.solve_mem),
+                );
+            }
+            Backend::Cg => return self.cg(rhs),
+        }
+        if rhs.iter().any(|v| !v.is_finite()) {
+            return Err(LinError::Singular { index: 0, n });
+        }
+        Ok(())
+    }
+
+    fn cg(&mut self, rhs: &mut [f64]) -> Result<(), LinError> {
+        let p = self.pattern.clone();
+        let n = p.n;
+        self.work.resize(4 * n, 0.0);
+        let (x, rest) = self.work.split_at_mut(n);
+        let (r, rest) = rest.split_at_mut(n);
+        let (z, q) = rest.split_at_mut(n);
+        let bnorm = rhs.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if bnorm == 0.0 {
+            return Ok(());
+        }
+        x.iter_mut().for_each(|v| *v = 0.0);
+        r.copy_from_slice(rhs);
+        for i in 0..n {
+            z[i] = r[i] * self.cg_diag[i];
+        }
+        let mut dir = z.to_vec();
+        let mut rz: f64 = r.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
+        let tol = 1e-13 * bnorm;
+        let maxit = (10 * n).max(200);
+        let mut it = 0;
+        loop {
+            p.matvec(&self.cg_values, &dir, q);
+            let pq: f64 = dir.iter().zip(q.iter()).map(|(a, b)| a * b).sum();
+            if !(pq > 0.0) {
+                // Negative curvature: the matrix is not SPD here; solve directly.
+                self.stats.cg_iterations += it;
+                let vals = self.cg_values.clone();
+                self.factor_lu(&vals)?;
+                return self.solve(rhs);
+            }
+            let alpha = rz / pq;
+            let mut rn = 0.0;
+            for i in 0..n {
+                x[i] += alpha * dir[i];
+                r[i] -= alpha * q[i];
+                rn += r[i] * r[i];
+            }
+            it += 1;
+            if rn.sqrt() <= tol {
+                break;
+            }
+            if it >= maxit {
+                self.stats.cg_iterations += it;
+                return Err(LinError::NoConvergence {
+                    iters: it,
+                    resid: rn.sqrt() / bnorm,
+                });
+            }
+            for i in 0..n {
+                z[i] = r[i] * self.cg_diag[i];
+            }
+            let rz_new: f64 = r.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
+            let beta = rz_new / rz;
+            rz = rz_new;
+            for i in 0..n {
+                dir[i] = z[i] + beta * dir[i];
+            }
+        }
+        self.stats.cg_iterations += it;
+        rhs.copy_from_slice(x);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+
+    fn laplacian_path(n: usize, shift: f64) -> (Arc<SymPattern>, Vec<f64>) {
+        let pairs: Vec<(usize, usize)> = (0..n - 1).map(|i| (i, i + 1)).collect();
+        let p = Arc::new(SymPattern::new(n, &pairs));
+        let mut v = vec![0.0; p.nnz()];
+        for &(a, b) in &pairs {
+            v[p.slot(a, a)] += 1.0;
+            v[p.slot(b, b)] += 1.0;
+            v[p.slot(a, b)] -= 1.0;
+        }
+        v[p.slot(0, 0)] += shift;
+        (p, v)
+    }
+
+    #[test]
+    fn backends_agree() {
+        let n = 50;
+        let (p, v) = laplacian_path(n, 1.0);
+        let b: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+        let mut sols = Vec::new();
+        for choice in [BackendChoice::Direct, BackendChoice::Iterative] {
+            let mut s = LinSolver::new(p.clone(), choice).unwrap();
+            s.factor(&v).unwrap();
+            let mut x = b.clone();
+            s.solve(&mut x).unwrap();
+            let mut ax = vec![0.0; n];
+            p.matvec(&v, &x, &mut ax);
+            let err = ax
+                .iter()
+                .zip(&b)
+                .map(|(a, c)| (a - c).abs())
+                .fold(0.0, f64::max);
+            assert!(err < 1e-9, "{choice:?}: residual {err}");
+            sols.push(x);
+        }
+        // Indefinite: negative diagonal shift forces LU.
+        let (p, mut v) = laplacian_path(n, 1.0);
+        let d = p.slot(10, 10);
+        v[d] = -3.0;
+        let mut s = LinSolver::new(p.clone(), BackendChoice::Direct).unwrap();
+        s.factor(&v).unwrap();
+        assert_eq!(s.backend(), Backend::Lu);
+        let mut x = b.clone();
+        s.solve(&mut x).unwrap();
+        let mut ax = vec![0.0; n];
+        p.matvec(&v, &x, &mut ax);
+        let err = ax
+            .iter()
+            .zip(&b)
+            .map(|(a, c)| (a - c).abs())
+            .fold(0.0, f64::max);
+        assert!(err < 1e-9, "LU residual {err}");
+    }
+}

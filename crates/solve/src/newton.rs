@@ -1,0 +1,750 @@
+//! Newton's method for the nodal equations, in two flavours.
+//!
+//! **Hybrid (mixed) Newton** — the workhorse. Most edges are evaluated at the
+//! tension their nodes give them (voltage-controlled). Edges whose slope is
+//! unbounded (w·sgn(v)|v|^α with α < 1 at v = 0) are solved in their
+//! current-controlled form: each keeps an evaluation tension v̂ with current
+//! i = ψ(v̂); after a linear solve its new current is the linearised current
+//! i + ψ'(v̂)(v − v̂) and v̂ ← ψ⁻¹(i). This is exactly Newton's method on the
+//! mixed system (KCL in the edge currents, branch equations v = ψ⁻¹(i)),
+//! whose Jacobian stays finite where ψ' is infinite: plain Newton on such an
+//! edge multiplies the error by (1 − 1/α) each step and diverges for α < ½.
+//! Convergence is declared, as in SPICE, when every unknown's KCL residual is
+//! below `reltol·Σ|currents| + abstol`, every current-controlled edge's
+//! tension agrees with ψ⁻¹(i) within `reltol·|v| + vntol`, and the last step
+//! moved no unknown by more than `reltol·|x| + vntol`. Steps are damped by a
+//! backtracking line search on the tolerance-weighted residual norm, and a
+//! Levenberg–Marquardt shift handles singular Jacobians (dead zones leave
+//! nodes floating).
+//!
+//! **Cocontent Newton** — for networks whose edges are all monotone, the
+//! operating point minimises the total cocontent Φ(y) = Σ_k G_k(v_k) − (power
+//! injected by current sources) subject to KVL (paper: the cocontent lemma and
+//! the proposition after it). Φ is convex, the Jacobian is its Hessian, and
+//! an exact line search along the Newton direction (φ'(t) = r(x+tΔx)·Δx is
+//! monotone in t) makes every iteration decrease Φ: convergence is global.
+//! It is used to reach the basin of the solution from a cold start before the
+//! hybrid iteration polishes the result.
+
+use crate::linsys::{LinError, LinSolver};
+use crate::system::System;
+use sncircuit_model::{Circuit, EdgeFn, Options};
+
+/// Tolerances with SPICE meanings.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Tol {
+    pub reltol: f64,
+    pub abstol: f64,
+    pub vntol: f64,
+    pub gmin: f64,
+    pub itl: usize,
+}
+
+impl Tol {
+    pub fn dc(o: &Options) -> Tol {
+        Tol {
+            reltol: o.reltol,
+            abstol: o.abstol,
+            vntol: o.vntol,
+            gmin: o.gmin,
+            itl: o.itl1,
+        }
+    }
+}
+
+/// The circuit's edge functions with their treatment.
+#[derive(Debug, Clone)]
+pub struct Edges {
+    pub funcs: Vec<EdgeFn>,
+    /// Current-controlled treatment (unbounded slope and an inverse).
+    pub cc: Vec<bool>,
+    /// Whether every edge is monotone (cocontent Newton applies).
+    pub all_monotone: bool,
+    /// Tension below which unbounded slopes are capped.
+    pub vfloor: f64,
+    /// A typical conductance (for regularisation scales).
+    pub g_ref: f64,
+}
+
+impl Edges {
+    pub fn new(c: &Circuit, tol: &Tol) -> Edges {
+        let funcs: Vec<EdgeFn> = c.edges.iter().map(|e| e.func.clone()).collect();
+        let cc: Vec<bool> = funcs
+            .iter()
+            .map(|f| !f.traits().singular_slope.is_empty() && f.inverse(f.eval(1.0)).is_some())
+            .collect();
+        let all_monotone = funcs.iter().all(|f| f.traits().monotone);
+        let mut slopes: Vec<f64> = funcs
+            .iter()
+            .map(|f| {
+                let (y, _) = f.eval_slope(1.0);
+                y.abs()
+            })
+            .filter(|s| s.is_finite() && *s > 0.0)
+            .collect();
+        slopes.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let g_ref = slopes.get(slopes.len() / 2).copied().unwrap_or(1.0);
+        Edges {
+            funcs,
+            cc,
+            all_monotone,
+            vfloor: (1e-3 * tol.vntol).max(1e-300),
+            g_ref,
+        }
+    }
+
+    /// Current and a finite slope at tension v: unbounded slopes are replaced
+    /// by the slope at ±vfloor when |v| < vfloor.
+    #[inline]
+    pub fn eval(&self, k: usize, v: f64) -> (f64, f64) {
+        let f = &self.funcs[k];
+        let (i, g) = f.eval_slope(v);
+        if g.is_finite() && (v.abs() >= self.vfloor || f.traits().singular_slope.is_empty()) {
+            return (i, g);
+        }
+        let s = if v < 0.0 { -self.vfloor } else { self.vfloor };
+        let (_, gc) = f.eval_slope(s);
+        (i, if gc.is_finite() { gc } else { 0.0 })
+    }
+}
+
+/// Terms added to the nodal equations by homotopies and integrators:
+/// residual_v += diag_v·x_v − rhs_v + shunt·Σ_{n∈v} y_n.
+#[derive(Debug, Clone, Default)]
+pub struct Extra {
+    pub diag: Vec<f64>,
+    pub rhs: Vec<f64>,
+    /// Conductance from every node to ground (gmin stepping).
+    pub shunt: f64,
+}
+
+impl Extra {
+    pub fn is_empty(&self) -> bool {
+        self.diag.is_empty() && self.shunt == 0.0
+    }
+}
+
+/// The iterate: unknowns and each edge's evaluation tension.
+#[derive(Debug, Clone)]
+pub struct State {
+    pub x: Vec<f64>,
+    pub vhat: Vec<f64>,
+}
+
+/// Scratch buffers reused across iterations and solves.
+pub struct Work {
+    pub y: Vec<f64>,
+    pub v: Vec<f64>,
+    pub i: Vec<f64>,
+    pub g: Vec<f64>,
+    pub r: Vec<f64>,
+    pub scale: Vec<f64>,
+    pub dx: Vec<f64>,
+    pub values: Vec<f64>,
+    xt: Vec<f64>,
+    yt: Vec<f64>,
+    /// Trial node tensions, evaluation tensions, currents, residual, scale.
+    tv: Vec<f64>,
+    tvh: Vec<f64>,
+    ti: Vec<f64>,
+    rt: Vec<f64>,
+    st: Vec<f64>,
+    /// Edge currents of the previous evaluation (SPICE's device-current test).
+    iprev: Vec<f64>,
+    pub lin: LinSolver,
+    /// Whether `lin` holds a factorisation of the current Jacobian.
+    pub factored: bool,
+}
+
+impl Work {
+    pub fn new(sys: &System, lin: LinSolver) -> Work {
+        let (n, m, e) = (sys.nvar, sys.nnodes, sys.nedges());
+        Work {
+            y: vec![0.0; m],
+            v: vec![0.0; e],
+            i: vec![0.0; e],
+            g: vec![0.0; e],
+            r: vec![0.0; n],
+            scale: vec![0.0; n],
+            dx: vec![0.0; n],
+            values: vec![0.0; sys.pattern.nnz()],
+            xt: vec![0.0; n],
+            yt: vec![0.0; m],
+            tv: vec![0.0; e],
+            tvh: vec![0.0; e],
+            ti: vec![0.0; e],
+            rt: vec![0.0; n],
+            st: vec![0.0; n],
+            iprev: vec![0.0; e],
+            lin,
+            factored: false,
+        }
+    }
+}
+
+/// Outcome of one Newton run.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Report {
+    pub converged: bool,
+    pub iterations: usize,
+    pub factorizations: usize,
+    /// max |KCL residual| over unknowns (A).
+    pub residual_abs: f64,
+    /// max |KCL residual| / Σ|currents| at that unknown.
+    pub residual_rel: f64,
+    /// max |v − ψ⁻¹(i)| over current-controlled edges (V).
+    pub mismatch: f64,
+    /// The unknown with the largest scaled residual.
+    pub worst_var: Option<usize>,
+    /// The edge with the largest scaled mismatch.
+    pub worst_edge: Option<usize>,
+    /// Set when a linear solve failed.
+    pub linear_error: Option<String>,
+    /// Set when an edge function gave a value that is not finite.
+    pub nonfinite_edge: Option<(usize, f64)>,
+}
+
+fn add_extra(sys: &System, extra: &Extra, x: &[f64], y: &[f64], r: &mut [f64], scale: &mut [f64]) {
+    if !extra.diag.is_empty() {
+        for k in 0..sys.nvar {
+            let t = extra.diag[k] * x[k] - extra.rhs[k];
+            r[k] += t;
+            scale[k] += (extra.diag[k] * x[k]).abs() + extra.rhs[k].abs();
+        }
+    }
+    if extra.shunt != 0.0 {
+        for (n, yn) in y.iter().enumerate() {
+            if let Some(v) = sys.node_var[n] {
+                let t = extra.shunt * yn;
+                r[v as usize] += t;
+                scale[v as usize] += t.abs();
+            }
+        }
+    }
+}
+
+/// Evaluates every edge: VC edges at their node tension (and sets
+/// v̂ = v), CC edges at v̂. Fills w.y, w.v, w.i, w.g and the residual.
+/// Returns an edge whose current is not finite, if any.
+pub fn evaluate(
+    sys: &System,
+    edges: &Edges,
+    st: &mut State,
+    extra: &Extra,
+    w: &mut Work,
+) -> Option<(usize, f64)> {
+    sys.potentials(&st.x, &mut w.y);
+    sys.tensions(&w.y, &mut w.v);
+    let mut bad = None;
+    for k in 0..w.v.len() {
+        let at = if edges.cc[k] { st.vhat[k] } else { w.v[k] };
+        if !edges.cc[k] {
+            st.vhat[k] = at;
+        }
+        let (i, g) = edges.eval(k, at);
+        if !i.is_finite() && bad.is_none() {
+            bad = Some((k, at));
+        }
+        w.i[k] = i;
+        w.g[k] = if g.is_finite() { g } else { 0.0 };
+    }
+    sys.residual(&w.i, &mut w.r, &mut w.scale);
+    add_extra(sys, extra, &st.x, &w.y, &mut w.r, &mut w.scale);
+    bad
+}
+
+/// Assembles and factors J + extra + λ·I.
+pub fn factor(sys: &System, extra: &Extra, lambda: f64, w: &mut Work) -> Result<(), LinError> {
+    sys.stamp(&w.g, &mut w.values);
+    let p = sys.pattern.clone();
+    for k in 0..sys.nvar {
+        let d = p.diag_slot(k);
+        let mut add = lambda;
+        if !extra.diag.is_empty() {
+            add += extra.diag[k];
+        }
+        add += extra.shunt * sys.group_size[k];
+        w.values[d] += add;
+    }
+    w.factored = false;
+    w.lin.factor(&w.values)?;
+    w.factored = true;
+    Ok(())
+}
+
+struct Weights {
+    wr: Vec<f64>,
+}
+
+fn weights(tol: &Tol, w: &Work) -> Weights {
+    Weights {
+        wr: w
+            .scale
+            .iter()
+            .map(|s| 1.0 / (tol.abstol + tol.reltol * s))
+            .collect(),
+    }
+}
+
+#[inline]
+fn wm(tol: &Tol, v: f64, vh: f64) -> f64 {
+    1.0 / (tol.vntol + tol.reltol * v.abs().max(vh.abs()))
+}
+
+/// Merit and the largest scaled components.
+fn merit(
+    tol: &Tol,
+    edges: &Edges,
+    wt: &Weights,
+    r: &[f64],
+    v: &[f64],
+    vhat: &[f64],
+) -> (f64, f64, usize, f64, usize) {
+    let mut m = 0.0;
+    let (mut worst_r, mut wr_i) = (0.0f64, 0usize);
+    for (k, &rk) in r.iter().enumerate() {
+        let s = rk * wt.wr[k];
+        m += s * s;
+        if s.abs() > worst_r {
+            worst_r = s.abs();
+            wr_i = k;
+        }
+    }
+    let (mut worst_m, mut wm_i) = (0.0f64, 0usize);
+    for k in 0..v.len() {
+        if edges.cc[k] {
+            let s = (v[k] - vhat[k]) * wm(tol, v[k], vhat[k]);
+            m += s * s;
+            if s.abs() > worst_m {
+                worst_m = s.abs();
+                wm_i = k;
+            }
+        }
+    }
+    (m, worst_r, wr_i, worst_m, wm_i)
+}
+
+fn fill_report(rep: &mut Report, tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64]) {
+    let wt = weights(tol, w);
+    let (_, wr, wri, wmm, wmi) = merit(tol, edges, &wt, &w.r, &w.v, vhat);
+    rep.residual_abs = w.r.iter().fold(0.0, |a, b| a.max(b.abs()));
+    rep.residual_rel =
+        w.r.iter()
+            .zip(&w.scale)
+            .map(|(r, s)| {
+                if *s > 0.0 {
+                    r.abs() / s
+                } else if *r == 0.0 {
+                    0.0
+                } else {
+                    1.0
+                }
+            })
+            .fold(0.0, f64::max);
+    rep.mismatch = (0..w.v.len())
+        .filter(|&k| edges.cc[k])
+        .map(|k| (w.v[k] - vhat[k]).abs())
+        .fold(0.0, f64::max);
+    rep.worst_var = (!w.r.is_empty() && wr > 0.0).then_some(wri);
+    rep.worst_edge = (wmm > 0.0).then_some(wmi);
+}
+
+/// Whether the current evaluation meets the residual tolerances.
+fn residual_ok(tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64]) -> bool {
+    for (k, &r) in w.r.iter().enumerate() {
+        if r.abs() > tol.abstol + tol.reltol * w.scale[k] {
+            return false;
+        }
+    }
+    for k in 0..w.v.len() {
+        if edges.cc[k]
+            && (w.v[k] - vhat[k]).abs() > tol.vntol + tol.reltol * w.v[k].abs().max(vhat[k].abs())
+        {
+            return false;
+        }
+    }
+    true
+}
+
+/// SPICE's device-current test: every edge current changed by at most
+/// `reltol·|i| + abstol` since the previous evaluation. Updates `iprev`.
+fn currents_settled(tol: &Tol, w: &mut Work) -> bool {
+    let mut ok = true;
+    for (a, b) in w.i.iter().zip(w.iprev.iter_mut()) {
+        if (a - *b).abs() > tol.reltol * a.abs().max(b.abs()) + tol.abstol {
+            ok = false;
+        }
+        *b = *a;
+    }
+    ok
+}
+
+/// Options of one hybrid Newton run.
+#[derive(Debug, Clone, Copy)]
+pub struct HybridOpts {
+    pub max_iter: usize,
+    /// Reuse the factorisation while the iteration contracts fast (chord steps).
+    pub reuse: bool,
+    /// Require at least one full step before declaring convergence.
+    pub min_iter: usize,
+}
+
+/// Hybrid Newton from `st`. On return `st` and `w` hold the last iterate
+/// and its evaluation.
+pub fn hybrid(
+    sys: &System,
+    edges: &Edges,
+    st: &mut State,
+    extra: &Extra,
+    tol: &Tol,
+    opts: HybridOpts,
+    w: &mut Work,
+) -> Report {
+    let mut rep = Report::default();
+    let f0 = w.lin.stats.factorizations;
+    let mut lambda = tol.gmin.max(1e-300);
+    let mut prev_norm = f64::INFINITY;
+    let mut use_old_factor = opts.reuse && w.factored;
+    let mut last_step_small = opts.min_iter == 0;
+    for iter in 0..=opts.max_iter {
+        if let Some(b) = evaluate(sys, edges, st, extra, w) {
+            rep.nonfinite_edge = Some(b);
+            break;
+        }
+        let settled = currents_settled(tol, w) || iter == 0 && opts.min_iter == 0;
+        if last_step_small
+            && settled
+            && iter >= opts.min_iter
+            && residual_ok(tol, edges, w, &st.vhat)
+        {
+            rep.converged = true;
+            break;
+        }
+        if iter == opts.max_iter {
+            break;
+        }
+        rep.iterations += 1;
+        let wt = weights(tol, w);
+        let (m0, wr, wri, wmm, wmi) = merit(tol, edges, &wt, &w.r, &w.v, &st.vhat);
+        if debug() {
+            eprintln!("hybrid it {iter}: merit {m0:.3e} worst r {wr:.2e}@{wri} worst m {wmm:.2e}@{wmi} x={:?} vhat={:?} v={:?}", &st.x[..st.x.len().min(4)], &st.vhat[..st.vhat.len().min(4)], &w.v[..w.v.len().min(4)]);
+        }
+        // Right-hand side: −(r + Σ_cc g·(v − v̂)) in edge-incidence form.
+        let mut accepted = false;
+        for attempt in 0..6 {
+            if !(use_old_factor && attempt == 0) {
+                if let Err(e) = factor(sys, extra, lambda, w) {
+                    rep.linear_error = Some(e.to_string());
+                    lambda = (lambda * 1e4).max(1e-9 * edges.g_ref);
+                    continue;
+                }
+            }
+            for k in 0..sys.nvar {
+                w.dx[k] = -w.r[k];
+            }
+            for k in 0..w.v.len() {
+                if edges.cc[k] {
+                    let d = w.g[k] * (w.v[k] - st.vhat[k]);
+                    if d != 0.0 {
+                        cc_rhs(sys, k, d, &mut w.dx);
+                    }
+                }
+            }
+            if let Err(e) = w.lin.solve(&mut w.dx) {
+                rep.linear_error = Some(e.to_string());
+                lambda = (lambda * 1e4).max(1e-9 * edges.g_ref);
+                use_old_factor = false;
+                continue;
+            }
+            // Backtracking line search on the weighted residual.
+            let tiny = 1e-6 * (w.r.len() + w.v.len()) as f64;
+            let mut t = 1.0;
+            let mut best: Option<(f64, f64)> = None;
+            let mut found = false;
+            for _ in 0..12 {
+                let m = trial(sys, edges, st, extra, tol, &wt, t, w);
+                if debug() {
+                    eprintln!("   t={t:e} merit {m:.3e}");
+                }
+                if m.is_finite() && (m <= (1.0 - 1e-4 * t) * m0 || m <= tiny) {
+                    found = true;
+                    break;
+                }
+                if m.is_finite() && best.is_none_or(|(_, bm)| m < bm) {
+                    best = Some((t, m));
+                }
+                t *= 0.5;
+            }
+            if !found {
+                if let Some((bt, bm)) = best {
+                    if bm < m0 {
+                        t = bt;
+                        let _ = trial(sys, edges, st, extra, tol, &wt, t, w);
+                        found = true;
+                    }
+                }
+            }
+            if found {
+                commit(sys, st, w);
+                let step = step_small(tol, &st.x, &w.dx, t);
+                last_step_small = step.0;
+                let norm = step.1;
+                // Chord steps only while they contract quickly.
+                use_old_factor = opts.reuse && t == 1.0 && norm < 0.25 * prev_norm;
+                prev_norm = norm;
+                if t == 1.0 {
+                    lambda = (lambda * 0.01).max(tol.gmin.max(1e-300));
+                }
+                accepted = true;
+                break;
+            }
+            if use_old_factor {
+                use_old_factor = false;
+                continue;
+            }
+            lambda = (lambda * 1e3).max(1e-9 * edges.g_ref);
+        }
+        if !accepted {
+            break;
+        }
+    }
+    rep.factorizations = w.lin.stats.factorizations - f0;
+    fill_report(&mut rep, tol, edges, w, &st.vhat);
+    rep
+}
+
+pub fn debug() -> bool {
+    static D: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *D.get_or_init(|| std::env::var_os("SNCIRCUIT_DEBUG").is_some())
+}
+
+fn cc_rhs(sys: &System, k: usize, d: f64, rhs: &mut [f64]) {
+    // The linearised CC current i + g(v − v̂) + g δv adds g(v − v̂) leaving a.
+    let (va, vb) = sys_edge_vars(sys, k);
+    if let Some(a) = va {
+        rhs[a] -= d;
+    }
+    if let Some(b) = vb {
+        rhs[b] += d;
+    }
+}
+
+#[inline]
+fn sys_edge_vars(sys: &System, k: usize) -> (Option<usize>, Option<usize>) {
+    let (na, nb) = sys.edge_nodes(k);
+    let va = na.and_then(|n| sys.node_var[n]).map(|x| x as usize);
+    let vb = nb.and_then(|n| sys.node_var[n]).map(|x| x as usize);
+    if va.is_some() && va == vb {
+        return (None, None);
+    }
+    (va, vb)
+}
+
+/// Evaluates the merit at x + t·dx (trial buffers of `w`).
+fn trial(
+    sys: &System,
+    edges: &Edges,
+    st: &State,
+    extra: &Extra,
+    tol: &Tol,
+    wt: &Weights,
+    t: f64,
+    w: &mut Work,
+) -> f64 {
+    for k in 0..sys.nvar {
+        w.xt[k] = st.x[k] + t * w.dx[k];
+    }
+    sys.potentials(&w.xt, &mut w.yt);
+    sys.tensions(&w.yt, &mut w.tv);
+    for k in 0..w.tv.len() {
+        let f = &edges.funcs[k];
+        if edges.cc[k] {
+            // Newton line in the current: i + t·g·(v + δv − v̂).
+            let full = w.v[k] + sys.dtension(k, &w.dx);
+            let il = w.i[k] + t * w.g[k] * (full - st.vhat[k]);
+            match f.inverse(il) {
+                Some(x) if x.is_finite() => {
+                    w.tvh[k] = x;
+                    w.ti[k] = il;
+                }
+                _ => {
+                    w.tvh[k] = w.tv[k];
+                    w.ti[k] = f.eval(w.tv[k]);
+                }
+            }
+        } else {
+            w.tvh[k] = w.tv[k];
+            w.ti[k] = f.eval(w.tv[k]);
+        }
+    }
+    sys.residual(&w.ti, &mut w.rt, &mut w.st);
+    add_extra(sys, extra, &w.xt, &w.yt, &mut w.rt, &mut w.st);
+    merit(tol, edges, wt, &w.rt, &w.tv, &w.tvh).0
+}
+
+/// Accepts the last trial point.
+fn commit(sys: &System, st: &mut State, w: &Work) {
+    st.x.copy_from_slice(&w.xt[..sys.nvar]);
+    st.vhat.copy_from_slice(&w.tvh);
+}
+
+fn step_small(tol: &Tol, x: &[f64], dx: &[f64], t: f64) -> (bool, f64) {
+    let mut small = true;
+    let mut norm: f64 = 0.0;
+    for k in 0..x.len() {
+        let d = (t * dx[k]).abs();
+        norm = norm.max(d);
+        if d > tol.reltol * x[k].abs() + tol.vntol {
+            small = false;
+        }
+    }
+    (small, norm)
+}
+
+/// Cocontent Newton (monotone networks): every edge evaluated at its node
+/// tension; exact line search on Φ along the Newton direction. Stops when
+/// converged in the consistent sense, when progress stalls, or after
+/// `max_iter`. `st.vhat` is left consistent with `st.x`.
+pub fn cocontent_newton(
+    sys: &System,
+    edges: &Edges,
+    st: &mut State,
+    extra: &Extra,
+    tol: &Tol,
+    max_iter: usize,
+    w: &mut Work,
+) -> Report {
+    let mut rep = Report::default();
+    let f0 = w.lin.stats.factorizations;
+    let consistent = Edges {
+        cc: vec![false; edges.cc.len()],
+        ..edges.clone()
+    };
+    let lambda = tol.gmin.max(1e-12 * edges.g_ref);
+    let mut stall = 0;
+    let mut moved_small = false;
+    for it in 0..max_iter {
+        if let Some(b) = evaluate(sys, &consistent, st, extra, w) {
+            rep.nonfinite_edge = Some(b);
+            break;
+        }
+        let settled = currents_settled(tol, w);
+        if it > 0 && moved_small && settled && residual_ok(tol, &consistent, w, &st.vhat) {
+            rep.converged = true;
+            break;
+        }
+        rep.iterations += 1;
+        for g in w.g.iter_mut() {
+            if *g < 0.0 {
+                *g = 0.0;
+            }
+        }
+        if let Err(e) = factor(sys, extra, lambda, w) {
+            rep.linear_error = Some(e.to_string());
+            break;
+        }
+        for k in 0..sys.nvar {
+            w.dx[k] = -w.r[k];
+        }
+        if let Err(e) = w.lin.solve(&mut w.dx) {
+            rep.linear_error = Some(e.to_string());
+            break;
+        }
+        let d0: f64 = w.r.iter().zip(&w.dx).map(|(a, b)| a * b).sum();
+        if !(d0 < 0.0) {
+            break;
+        }
+        // φ'(t) = r(x + tΔx)·Δx is non-decreasing; find its zero in (0, tmax].
+        let dphi = |t: f64, w: &mut Work| -> f64 {
+            for k in 0..sys.nvar {
+                w.xt[k] = st.x[k] + t * w.dx[k];
+            }
+            sys.potentials(&w.xt, &mut w.yt);
+            sys.tensions(&w.yt, &mut w.tv);
+            for k in 0..w.tv.len() {
+                w.ti[k] = edges.funcs[k].eval(w.tv[k]);
+            }
+            sys.residual(&w.ti, &mut w.rt, &mut w.st);
+            add_extra(sys, extra, &w.xt, &w.yt, &mut w.rt, &mut w.st);
+            let s: f64 = w.rt.iter().zip(&w.dx).map(|(a, b)| a * b).sum();
+            if s.is_finite() {
+                s
+            } else {
+                f64::INFINITY
+            }
+        };
+        let mut lo = (0.0, d0);
+        let mut t = 1.0;
+        let mut hi_v = dphi(t, w);
+        let mut hi = (t, hi_v);
+        // Extend while still descending (the Newton step can be short for
+        // saturating edges).
+        let mut ext = 0;
+        while hi_v < 0.0 && ext < 6 {
+            lo = hi;
+            t *= 2.0;
+            hi_v = dphi(t, w);
+            hi = (t, hi_v);
+            ext += 1;
+        }
+        let tstar = if hi_v <= 0.0 {
+            hi.0
+        } else {
+            // Illinois regula falsi on [lo, hi].
+            let (mut a, mut fa) = lo;
+            let (mut b, mut fb) = hi;
+            let mut side = 0;
+            for _ in 0..30 {
+                let c = if fb.is_finite() && fa.is_finite() && fb != fa {
+                    b - fb * (b - a) / (fb - fa)
+                } else {
+                    0.5 * (a + b)
+                };
+                let c = if c > a && c < b { c } else { 0.5 * (a + b) };
+                let fc = dphi(c, w);
+                if fc > 0.0 {
+                    b = c;
+                    fb = fc;
+                    if side == -1 {
+                        fa *= 0.5;
+                    }
+                    side = -1;
+                } else {
+                    a = c;
+                    fa = fc;
+                    if side == 1 {
+                        fb *= 0.5;
+                    }
+                    side = 1;
+                }
+                if (b - a) <= 1e-3 * b || fc.abs() <= 1e-3 * d0.abs() {
+                    break;
+                }
+            }
+            if a > 0.0 {
+                a
+            } else {
+                0.5 * b
+            }
+        };
+        let mut moved: f64 = 0.0;
+        for k in 0..sys.nvar {
+            let d = tstar * w.dx[k];
+            moved = moved.max(d.abs() / (tol.vntol + tol.reltol * st.x[k].abs()));
+            st.x[k] += d;
+        }
+        moved_small = moved <= 1.0;
+        if moved < 1.0 {
+            stall += 1;
+            if stall >= 2 {
+                break;
+            }
+        } else {
+            stall = 0;
+        }
+    }
+    let _ = evaluate(sys, &consistent, st, extra, w);
+    rep.factorizations = w.lin.stats.factorizations - f0;
+    fill_report(&mut rep, tol, &consistent, w, &st.vhat);
+    rep
+}

@@ -1,0 +1,522 @@
+//! The nodal system of a circuit: which potentials are unknowns, how edges
+//! stamp into the sparse Jacobian, and residual evaluation.
+//!
+//! Voltage sources are eliminated: nodes joined by voltage sources form a
+//! *group* with one unknown (the potential of its root node); the other
+//! members sit at fixed offsets from it. A group that contains ground has no
+//! unknown. A connected component with no DC path to ground (the usual case
+//! for the paper's RC networks, whose only path to ground is through
+//! capacitors) is *pinned*: one of its groups is held at 0 V, and the
+//! potentials of that component are reported relative to it.
+//!
+//! Edge k with tension v = y(a) − y(b) carries ψ_k(v) from a to b. The
+//! residual of an unknown's group is the current leaving the group through
+//! edges minus the current injected by current sources, so the Jacobian is
+//! E·diag(ψ')·Eᵀ restricted to the unknowns: symmetric, Laplacian-patterned.
+
+use crate::linsys::SymPattern;
+use sncircuit_model::{Circuit, Term};
+use std::sync::Arc;
+
+/// What the solver may change in the circuit: a source value (sweeps) or a
+/// scale on all sources (source stepping).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SweepParam {
+    /// The value of voltage source `i` (index in `Circuit::vsources`).
+    VSource(usize),
+    /// The value of current source `i`.
+    ISource(usize),
+}
+
+/// A component with no DC path to ground, held at 0 V at `reference`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Pin {
+    pub nodes: Vec<usize>,
+    pub reference: usize,
+}
+
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum SystemError {
+    #[error("voltage sources {0} form a loop")]
+    SourceLoop(String),
+}
+
+#[derive(Debug, Clone, Copy)]
+struct EdgeStamp {
+    /// Unknown of each end (None: fixed).
+    va: Option<u32>,
+    vb: Option<u32>,
+    /// Node of each end (None: ground).
+    na: Option<u32>,
+    nb: Option<u32>,
+    s_aa: usize,
+    s_bb: usize,
+    s_ab: usize,
+}
+
+/// The nodal system.
+#[derive(Debug, Clone)]
+pub struct System {
+    pub nvar: usize,
+    pub nnodes: usize,
+    /// Per node: its unknown (None when fixed or pinned).
+    pub node_var: Vec<Option<u32>>,
+    /// Per node: offset terms (source index, sign) to its group root.
+    offset_terms: Vec<Vec<(u32, f64)>>,
+    /// Current values of the voltage sources.
+    pub vsrc: Vec<f64>,
+    /// Current values of the current sources.
+    pub isrc: Vec<f64>,
+    isrc_terms: Vec<(Option<u32>, Option<u32>)>,
+    edges: Vec<EdgeStamp>,
+    pub pattern: Arc<SymPattern>,
+    /// Capacitance of each unknown's group (Σ C of its nodes).
+    pub cap: Vec<f64>,
+    /// Number of nodes in each unknown's group.
+    pub group_size: Vec<f64>,
+    pub pins: Vec<Pin>,
+    /// Voltage-source trees: (source, child node, parent term, child is pos)
+    /// in BFS order, used to recover source currents.
+    src_tree: Vec<(usize, usize, Option<usize>, bool)>,
+    /// Scale on every source (source stepping).
+    pub source_scale: f64,
+    /// Per node: the number of edges at it (for messages).
+    pub degree: Vec<u32>,
+    /// Nodes collapsed onto others by the hanging-block reduction.
+    pub collapsed: usize,
+}
+
+impl System {
+    /// Builds the system. `prefer_root` names nodes that should become
+    /// group roots / pinned references when possible (e.g. the Q terminal of
+    /// a sweep).
+    pub fn new(c: &Circuit, prefer_root: &[usize]) -> Result<System, SystemError> {
+        Self::build(c, prefer_root, false)
+    }
+
+    /// Like [`System::new`], collapsing hanging blocks that carry no current
+    /// at DC (see [`crate::prune`]). For DC analyses only.
+    pub fn new_dc(c: &Circuit, prefer_root: &[usize]) -> Result<System, SystemError> {
+        Self::build(c, prefer_root, true)
+    }
+
+    fn build(c: &Circuit, prefer_root: &[usize], prune: bool) -> Result<System, SystemError> {
+        let n = c.nodes.len();
+        let (alias, collapsed) = if prune {
+            crate::prune::hanging_aliases(c, prefer_root)
+        } else {
+            ((0..n).map(Some).collect(), 0)
+        };
+        let pruned = |i: usize| alias[i] != Some(i);
+        let g = n; // ground index in union-find
+        let idx = |t: Term| t.node().unwrap_or(g);
+        // Voltage-source adjacency.
+        let mut parent: Vec<usize> = (0..=n).collect();
+        fn find(p: &mut [usize], mut x: usize) -> usize {
+            while p[x] != x {
+                p[x] = p[p[x]];
+                x = p[x];
+            }
+            x
+        }
+        let mut adj: Vec<Vec<(usize, usize, bool)>> = vec![Vec::new(); n + 1]; // (other, source, this is pos)
+        for (s, src) in c.vsources.iter().enumerate() {
+            let (a, b) = (idx(src.pos), idx(src.neg));
+            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+            if ra == rb {
+                // Report the loop: the sources already joining a and b, plus this one.
+                let names: Vec<String> = c
+                    .vsources
+                    .iter()
+                    .take(s + 1)
+                    .filter(|o| find(&mut parent.clone(), idx(o.pos)) == ra)
+                    .map(|o| o.name.clone())
+                    .collect();
+                return Err(SystemError::SourceLoop(names.join(", ")));
+            }
+            parent[ra] = rb;
+            adj[a].push((b, s, true));
+            adj[b].push((a, s, false));
+        }
+        // Components through edges and sources, to find floating ones.
+        let comps = c.components();
+        let mut comp_of = vec![0usize; n];
+        for (k, comp) in comps.iter().enumerate() {
+            for &i in &comp.nodes {
+                comp_of[i] = k;
+            }
+        }
+        // Roots: ground for grounded groups; otherwise a preferred node, else the smallest.
+        let mut root_of_set: std::collections::HashMap<usize, usize> =
+            std::collections::HashMap::new();
+        let ground_set = find(&mut parent, g);
+        root_of_set.insert(ground_set, g);
+        for &p in prefer_root {
+            let r = find(&mut parent, p);
+            root_of_set.entry(r).or_insert(p);
+        }
+        for i in 0..n {
+            let r = find(&mut parent, i);
+            root_of_set.entry(r).or_insert(i);
+        }
+        // BFS from each root over voltage sources.
+        let mut offset_terms: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n + 1];
+        let mut visited = vec![false; n + 1];
+        let mut src_tree = Vec::new();
+        let mut roots: Vec<usize> = root_of_set.values().copied().collect();
+        roots.sort();
+        for &r in &roots {
+            visited[r] = true;
+            let mut queue = std::collections::VecDeque::from([r]);
+            while let Some(u) = queue.pop_front() {
+                for &(v, s, u_is_pos) in &adj[u] {
+                    if visited[v] {
+                        continue;
+                    }
+                    visited[v] = true;
+                    // y(pos) − y(neg) = V_s. If u is pos: y(v) = y(u) − V; else y(v) = y(u) + V.
+                    let mut t = offset_terms[u].clone();
+                    t.push((s as u32, if u_is_pos { -1.0 } else { 1.0 }));
+                    offset_terms[v] = t;
+                    // child v; v is pos of s iff u is not.
+                    src_tree.push((s, v, (u != g).then_some(u), !u_is_pos));
+                    queue.push_back(v);
+                }
+            }
+        }
+        // Which groups get unknowns: not grounded, and not the pinned group of
+        // a floating component.
+        let mut pinned_root_of_comp: Vec<Option<usize>> = vec![None; comps.len()];
+        for (k, comp) in comps.iter().enumerate() {
+            if comp.grounded {
+                continue;
+            }
+            // Preferred reference inside this component.
+            let pref = prefer_root
+                .iter()
+                .copied()
+                .find(|&p| p < n && comp_of[p] == k)
+                .unwrap_or(comp.nodes[0]);
+            let pref = alias[pref].unwrap_or(pref);
+            let set = find(&mut parent, pref);
+            pinned_root_of_comp[k] = Some(root_of_set[&set]);
+        }
+        let mut var_of_root: std::collections::HashMap<usize, u32> =
+            std::collections::HashMap::new();
+        let mut node_var = vec![None; n];
+        let mut nvar = 0u32;
+        let mut pins = Vec::new();
+        for (k, comp) in comps.iter().enumerate() {
+            if let Some(r) = pinned_root_of_comp[k] {
+                pins.push(Pin {
+                    nodes: comp.nodes.clone(),
+                    reference: r,
+                });
+            }
+        }
+        for i in 0..n {
+            if pruned(i) {
+                continue;
+            }
+            let set = find(&mut parent, i);
+            let root = root_of_set[&set];
+            if root == g {
+                continue;
+            }
+            if pinned_root_of_comp[comp_of[i]] == Some(root) {
+                continue;
+            }
+            let v = *var_of_root.entry(root).or_insert_with(|| {
+                nvar += 1;
+                nvar - 1
+            });
+            node_var[i] = Some(v);
+        }
+        // Collapsed nodes follow the node they collapse onto.
+        for i in 0..n {
+            if pruned(i) {
+                match alias[i] {
+                    Some(r) => {
+                        node_var[i] = node_var[r];
+                        offset_terms[i] = offset_terms[r].clone();
+                    }
+                    None => {
+                        node_var[i] = None;
+                        offset_terms[i].clear();
+                    }
+                }
+            }
+        }
+        let nvar = nvar as usize;
+        let mut cap = vec![0.0; nvar];
+        let mut group_size = vec![0.0; nvar];
+        for i in 0..n {
+            if let Some(v) = node_var[i] {
+                cap[v as usize] += c.nodes[i].capacitance;
+                group_size[v as usize] += 1.0;
+            }
+        }
+        // Pattern and stamps.
+        let var = |t: Term| t.node().and_then(|i| node_var[i]);
+        let mut pairs = Vec::new();
+        for e in &c.edges {
+            if let (Some(a), Some(b)) = (var(e.a), var(e.b)) {
+                if a != b {
+                    pairs.push((a as usize, b as usize));
+                }
+            }
+        }
+        let pattern = Arc::new(SymPattern::new(nvar, &pairs));
+        let mut degree = vec![0u32; n];
+        let edges = c
+            .edges
+            .iter()
+            .map(|e| {
+                for t in [e.a, e.b] {
+                    if let Some(i) = t.node() {
+                        degree[i] += 1;
+                    }
+                }
+                let (va, vb) = (var(e.a), var(e.b));
+                let same = va.is_some() && va == vb;
+                EdgeStamp {
+                    va: if same { None } else { va },
+                    vb: if same { None } else { vb },
+                    na: e.a.node().map(|i| i as u32),
+                    nb: e.b.node().map(|i| i as u32),
+                    s_aa: va
+                        .filter(|_| !same)
+                        .map(|a| pattern.diag_slot(a as usize))
+                        .unwrap_or(usize::MAX),
+                    s_bb: vb
+                        .filter(|_| !same)
+                        .map(|b| pattern.diag_slot(b as usize))
+                        .unwrap_or(usize::MAX),
+                    s_ab: match (va, vb) {
+                        (Some(a), Some(b)) if a != b => pattern.slot(a as usize, b as usize),
+                        _ => usize::MAX,
+                    },
+                }
+            })
+            .collect();
+        let isrc_terms = c
+            .isources
+            .iter()
+            .map(|s| {
+                (
+                    s.pos.node().map(|i| i as u32),
+                    s.neg.node().map(|i| i as u32),
+                )
+            })
+            .collect();
+        offset_terms.truncate(n);
+        Ok(System {
+            nvar,
+            nnodes: n,
+            node_var,
+            offset_terms,
+            vsrc: c.vsources.iter().map(|s| s.value).collect(),
+            isrc: c.isources.iter().map(|s| s.value).collect(),
+            isrc_terms,
+            edges,
+            pattern,
+            cap,
+            group_size,
+            pins,
+            src_tree,
+            source_scale: 1.0,
+            degree,
+            collapsed,
+        })
+    }
+
+    pub fn nedges(&self) -> usize {
+        self.edges.len()
+    }
+
+    pub fn set_param(&mut self, p: SweepParam, value: f64) {
+        match p {
+            SweepParam::VSource(i) => self.vsrc[i] = value,
+            SweepParam::ISource(i) => self.isrc[i] = value,
+        }
+    }
+
+    pub fn param(&self, p: SweepParam) -> f64 {
+        match p {
+            SweepParam::VSource(i) => self.vsrc[i],
+            SweepParam::ISource(i) => self.isrc[i],
+        }
+    }
+
+    /// Node potentials from the unknowns.
+    pub fn potentials(&self, x: &[f64], y: &mut [f64]) {
+        for i in 0..self.nnodes {
+            let mut v = match self.node_var[i] {
+                Some(k) => x[k as usize],
+                None => 0.0,
+            };
+            for &(s, sg) in &self.offset_terms[i] {
+                v += sg * self.vsrc[s as usize] * self.source_scale;
+            }
+            y[i] = v;
+        }
+    }
+
+    /// d y / d p for a sweep parameter at fixed unknowns.
+    pub fn potentials_dparam(&self, p: SweepParam, dy: &mut [f64]) {
+        for i in 0..self.nnodes {
+            let mut v = 0.0;
+            if let SweepParam::VSource(s0) = p {
+                for &(s, sg) in &self.offset_terms[i] {
+                    if s as usize == s0 {
+                        v += sg * self.source_scale;
+                    }
+                }
+            }
+            dy[i] = v;
+        }
+    }
+
+    /// Tension of every edge from node potentials.
+    pub fn tensions(&self, y: &[f64], v: &mut [f64]) {
+        for (k, e) in self.edges.iter().enumerate() {
+            let ya = e.na.map(|i| y[i as usize]).unwrap_or(0.0);
+            let yb = e.nb.map(|i| y[i as usize]).unwrap_or(0.0);
+            v[k] = ya - yb;
+        }
+    }
+
+    /// Tension change of edge k for an unknown change dx (fixed sources).
+    #[inline]
+    pub fn dtension(&self, k: usize, dx: &[f64]) -> f64 {
+        let e = &self.edges[k];
+        e.va.map(|a| dx[a as usize]).unwrap_or(0.0) - e.vb.map(|b| dx[b as usize]).unwrap_or(0.0)
+    }
+
+    /// Residual per unknown: Σ edge currents leaving the group − injections.
+    /// Also accumulates Σ|terms| per unknown in `scale` (for relative tests).
+    pub fn residual(&self, i: &[f64], r: &mut [f64], scale: &mut [f64]) {
+        r.iter_mut().for_each(|v| *v = 0.0);
+        scale.iter_mut().for_each(|v| *v = 0.0);
+        for (k, e) in self.edges.iter().enumerate() {
+            let c = i[k];
+            if let Some(a) = e.va {
+                r[a as usize] += c;
+                scale[a as usize] += c.abs();
+            }
+            if let Some(b) = e.vb {
+                r[b as usize] -= c;
+                scale[b as usize] += c.abs();
+            }
+        }
+        for (s, &(p, q)) in self.isrc_terms.iter().enumerate() {
+            let val = self.isrc[s] * self.source_scale;
+            // The source draws `val` from p and delivers it to q.
+            if let Some(v) = p.and_then(|p| self.node_var[p as usize]) {
+                r[v as usize] += val;
+                scale[v as usize] += val.abs();
+            }
+            if let Some(v) = q.and_then(|q| self.node_var[q as usize]) {
+                r[v as usize] -= val;
+                scale[v as usize] += val.abs();
+            }
+        }
+    }
+
+    /// d residual / d p at fixed unknowns, given edge slopes `g`.
+    pub fn residual_dparam(&self, p: SweepParam, g: &[f64], dy: &[f64], out: &mut [f64]) {
+        out.iter_mut().for_each(|v| *v = 0.0);
+        match p {
+            SweepParam::VSource(_) => {
+                for (k, e) in self.edges.iter().enumerate() {
+                    let dya = e.na.map(|i| dy[i as usize]).unwrap_or(0.0);
+                    let dyb = e.nb.map(|i| dy[i as usize]).unwrap_or(0.0);
+                    let dv = dya - dyb;
+                    if dv == 0.0 {
+                        continue;
+                    }
+                    let d = g[k] * dv;
+                    if let Some(a) = e.va {
+                        out[a as usize] += d;
+                    }
+                    if let Some(b) = e.vb {
+                        out[b as usize] -= d;
+                    }
+                }
+            }
+            SweepParam::ISource(s) => {
+                let (p, q) = self.isrc_terms[s];
+                if let Some(v) = p.and_then(|p| self.node_var[p as usize]) {
+                    out[v as usize] += self.source_scale;
+                }
+                if let Some(v) = q.and_then(|q| self.node_var[q as usize]) {
+                    out[v as usize] -= self.source_scale;
+                }
+            }
+        }
+    }
+
+    /// Stamps edge slopes into Jacobian values (lower triangle).
+    pub fn stamp(&self, g: &[f64], values: &mut [f64]) {
+        values.iter_mut().for_each(|v| *v = 0.0);
+        for (k, e) in self.edges.iter().enumerate() {
+            let gk = g[k];
+            if e.s_aa != usize::MAX {
+                values[e.s_aa] += gk;
+            }
+            if e.s_bb != usize::MAX {
+                values[e.s_bb] += gk;
+            }
+            if e.s_ab != usize::MAX {
+                values[e.s_ab] -= gk;
+            }
+        }
+    }
+
+    /// Per-node current imbalance (edges leaving − injections), used to
+    /// recover voltage-source currents.
+    pub fn node_imbalance(&self, i: &[f64]) -> Vec<f64> {
+        let mut r = vec![0.0; self.nnodes];
+        for (k, e) in self.edges.iter().enumerate() {
+            if let Some(a) = e.na {
+                r[a as usize] += i[k];
+            }
+            if let Some(b) = e.nb {
+                r[b as usize] -= i[k];
+            }
+        }
+        for (s, &(p, q)) in self.isrc_terms.iter().enumerate() {
+            let val = self.isrc[s] * self.source_scale;
+            if let Some(p) = p {
+                r[p as usize] += val;
+            }
+            if let Some(q) = q {
+                r[q as usize] -= val;
+            }
+        }
+        r
+    }
+
+    /// Current delivered by each voltage source out of its + terminal into
+    /// the circuit (so that the network's flow in at + is positive).
+    pub fn source_currents(&self, i: &[f64]) -> Vec<f64> {
+        let mut imb = self.node_imbalance(i);
+        let mut out = vec![0.0; self.vsrc.len()];
+        // Children after parents in BFS order: process in reverse.
+        for &(s, child, parent, child_is_pos) in self.src_tree.iter().rev() {
+            // The subtree below `child` needs `imb[child]` delivered into it.
+            let need = imb[child];
+            out[s] = if child_is_pos { need } else { -need };
+            if let Some(p) = parent {
+                imb[p] += need;
+            }
+        }
+        out
+    }
+
+    /// Edge endpoints' nodes (for messages).
+    pub fn edge_nodes(&self, k: usize) -> (Option<usize>, Option<usize>) {
+        let e = &self.edges[k];
+        (e.na.map(|x| x as usize), e.nb.map(|x| x as usize))
+    }
+}

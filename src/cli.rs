@@ -1,0 +1,302 @@
+//! Command-line interface (clap).
+
+use crate::cmd;
+use crate::out::{CmdResult, Failure};
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "sncircuit",
+    version,
+    about = "Solve signed nonlinear resistive/RC networks the way SPICE does",
+    long_about = "sncircuit solves networks whose nodes are grounded capacitors and whose edges are \
+voltage-controlled resistors i = ψ(v): passive, dead-zoned, non-Lipschitz (w·sgn(v)|v|^α) or \
+active (ideal Chua diodes). It computes DC operating points, the paper's Algorithm 1 sweeps \
+(equivalent edge functions) and transients.",
+    after_help = "Examples:\n  sncircuit check netlists/paper/sec5.cir\n  sncircuit dc sweep v1 v4 -100 100\n  sncircuit tran netlists/paper/sec5.cir -o sec5.csv\n  sncircuit op netlists/paper/cocontent.cir\n\nExit codes: 0 ok, 1 usage, 2 input error, 3 did not converge, 4 diverged.\nDocumentation: docs/commands.md, docs/netlist.md."
+)]
+pub struct Cli {
+    /// Do not print warnings about the netlist.
+    #[arg(short, long, global = true)]
+    pub quiet: bool,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Parse and elaborate a netlist and summarise it.
+    #[command(
+        after_help = "Example:\n  sncircuit check netlists/paper/sec5.cir\n  sncircuit check --json netlists/paper/example1.cir"
+    )]
+    Check {
+        /// The netlist file.
+        netlist: PathBuf,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write a deterministic netlist: the paper's examples, random graphs, grids.
+    #[command(
+        after_help = "Examples:\n  sncircuit gen paper-sec5 > sec5.cir\n  sncircuit gen random --nodes 10000 --avg-degree 4 --seed 7 -o big.cir\n  sncircuit gen grid --rows 100 --cols 100 --families power,linear"
+    )]
+    Gen {
+        #[command(subcommand)]
+        what: GenWhat,
+        /// Output file (default: standard output).
+        #[arg(short, long, global = true)]
+        output: Option<PathBuf>,
+    },
+    /// Write a netlist in another simulator's syntax.
+    #[command(
+        after_help = "Example:\n  sncircuit export --ngspice netlists/paper/sec5.cir -o sec5-ngspice.cir\n  ngspice -b sec5-ngspice.cir"
+    )]
+    Export {
+        /// Write an ngspice 39 deck (explicit capacitors, models as B-sources).
+        #[arg(long, required = true)]
+        ngspice: bool,
+        /// The netlist file.
+        netlist: PathBuf,
+        /// Output file (default: standard output).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Linearise power-law edges (α < 1) for |v| < EPS, the surgery ngspice needs at zero tension. Changes the circuit there.
+        #[arg(long, value_name = "EPS")]
+        linearize: Option<f64>,
+    },
+    /// DC operating point: node potentials, edge tensions and flows, total cocontent.
+    #[command(
+        after_help = "Examples:\n  sncircuit op netlists/paper/cocontent.cir\n  sncircuit op --json net.cir"
+    )]
+    Op {
+        netlist: PathBuf,
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        tol: Tolerances,
+    },
+    /// DC sweeps: Algorithm 1 (`dc sweep P Q START STOP`) or a netlist's `.dc` card (`dc NETLIST`).
+    #[command(
+        args_conflicts_with_subcommands = true,
+        after_help = "Examples:\n  sncircuit dc sweep v1 v4 -100 100\n  sncircuit dc sweep v1 v4 -100 100 netlists/paper/sec5.cir --points 401 -o fe.csv --emit-model fe\n  sncircuit dc net-with-dot-dc.cir -o sweep.csv"
+    )]
+    Dc {
+        #[command(subcommand)]
+        sweep: Option<DcCommand>,
+        /// A netlist with a `.dc` card to run.
+        netlist: Option<PathBuf>,
+        /// Output CSV (default: standard output).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        #[command(flatten)]
+        tol: Tolerances,
+    },
+    /// Transient simulation of the RC network from `.ic` (or the operating point).
+    #[command(
+        after_help = "Examples:\n  sncircuit tran netlists/paper/sec5.cir\n  sncircuit tran net.cir --tstop 20 --tstep 0.01 --ic v1=20,v2=4 -o out.csv --nodes v1,v4"
+    )]
+    Tran(TranArgs),
+}
+
+#[derive(Subcommand, Debug)]
+pub enum DcCommand {
+    /// Algorithm 1: the equivalent edge function between nodes P and Q.
+    #[command(
+        allow_negative_numbers = true,
+        after_help = "An ideal voltage source of value ζ is put between P and Q; for each ζ sampled on \
+[START, STOP] the flow μ̄(ζ) into the two-terminal network is computed (paper, Algorithm 1).\n\n\
+Examples:\n  sncircuit dc sweep v1 v4 -100 100\n  sncircuit dc sweep v1 v4 -100 100 net.cir --without e14 --points 401 -o fe.csv\n  sncircuit dc sweep v1 v4 -10 10 --step 0.05 --emit-model fe > fe.model"
+    )]
+    Sweep(SweepArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// First terminal (the source's + side).
+    pub p: String,
+    /// Second terminal.
+    pub q: String,
+    /// First value of ζ.
+    #[arg(allow_hyphen_values = true)]
+    pub start: f64,
+    /// Last value of ζ.
+    #[arg(allow_hyphen_values = true)]
+    pub stop: f64,
+    /// The netlist (default: the bundled section V network).
+    pub netlist_pos: Option<PathBuf>,
+    /// The netlist, as an option.
+    #[arg(long = "netlist", conflicts_with = "netlist_pos")]
+    pub netlist: Option<PathBuf>,
+    /// Number of sample points (default 201).
+    #[arg(long, conflicts_with = "step")]
+    pub points: Option<usize>,
+    /// Spacing of the sample points.
+    #[arg(long)]
+    pub step: Option<f64>,
+    /// Remove this edge first (repeatable).
+    #[arg(long, value_name = "EDGE")]
+    pub without: Vec<String>,
+    /// Output CSV (default: standard output).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Also write the interpolated ψ̄ as a `.model NAME pwl ...` card (to FILE, or stderr summary + stdout if -o is used).
+    #[arg(long, value_name = "NAME")]
+    pub emit_model: Option<String>,
+    /// File for the emitted model card (default: NAME.model).
+    #[arg(long, value_name = "FILE", requires = "emit_model")]
+    pub model_file: Option<PathBuf>,
+    /// Extra node potentials to write as CSV columns.
+    #[arg(long, value_delimiter = ',')]
+    pub nodes: Vec<String>,
+    /// Print the sweep summary as JSON on stderr.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub tol: Tolerances,
+}
+
+#[derive(Args, Debug)]
+pub struct TranArgs {
+    pub netlist: PathBuf,
+    /// Stop time (default: the `.tran` card's).
+    #[arg(long)]
+    pub tstop: Option<f64>,
+    /// Output interval (default: the `.tran` card's).
+    #[arg(long)]
+    pub tstep: Option<f64>,
+    /// Initial potentials, overriding `.ic`: v1=20,v2=4.
+    #[arg(long, value_delimiter = ',')]
+    pub ic: Vec<String>,
+    /// Output CSV (default: standard output).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Nodes to write (default: all).
+    #[arg(long, value_delimiter = ',')]
+    pub nodes: Vec<String>,
+    /// Write every accepted internal step instead of the output grid.
+    #[arg(long)]
+    pub steps: bool,
+    /// Stop early once ‖ẏ‖∞ stays below this tolerance.
+    #[arg(long, value_name = "TOL")]
+    pub steady: Option<f64>,
+    /// Print the summary as JSON (on stdout when -o is given, else stderr).
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub tol: Tolerances,
+}
+
+/// Overrides for `.options`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct Tolerances {
+    /// Relative tolerance (overrides .options reltol).
+    #[arg(long)]
+    pub reltol: Option<f64>,
+    /// Absolute current tolerance in A (overrides .options abstol).
+    #[arg(long)]
+    pub abstol: Option<f64>,
+    /// Absolute voltage tolerance in V (overrides .options vntol).
+    #[arg(long)]
+    pub vntol: Option<f64>,
+    /// Minimum conductance (overrides .options gmin).
+    #[arg(long)]
+    pub gmin: Option<f64>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum GenWhat {
+    /// Paper Example 1 (six nodes, spanning tree plus dead zones).
+    PaperExample1 {
+        /// The clustering variant: e1 a dead zone.
+        #[arg(long)]
+        e1_deadzone: bool,
+    },
+    /// The paper's cocontent example (three nodes, 3 V between v1 and v3).
+    PaperCocontent,
+    /// The paper's section V network (11 nodes, 13 power-law edges).
+    PaperSec5,
+    /// A connected random graph.
+    Random {
+        #[arg(long)]
+        nodes: usize,
+        #[arg(long, default_value_t = 4.0)]
+        avg_degree: f64,
+        #[command(flatten)]
+        common: GenCommon,
+    },
+    /// A rows × cols grid graph.
+    Grid {
+        #[arg(long)]
+        rows: usize,
+        #[arg(long)]
+        cols: usize,
+        #[command(flatten)]
+        common: GenCommon,
+    },
+}
+
+#[derive(Args, Debug)]
+pub struct GenCommon {
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Edge families to draw from: linear, power, deadzone, tanh, chua, tunnel, josephson.
+    #[arg(long, value_delimiter = ',', default_value = "power")]
+    pub families: Vec<String>,
+    /// Fraction of edges whose gain is negated (negative edges).
+    #[arg(long, default_value_t = 0.0)]
+    pub negative_fraction: f64,
+    /// Number of DC voltage sources from random nodes to ground.
+    #[arg(long, default_value_t = 0)]
+    pub sources: usize,
+    /// Do not write `.ic` and `.tran`.
+    #[arg(long)]
+    pub no_ic: bool,
+}
+
+pub fn run() -> CmdResult {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            return match e.kind() {
+                ErrorKind::DisplayHelp
+                | ErrorKind::DisplayVersion
+                | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+                    let _ = e.print();
+                    if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+                        Err(Failure::Usage(String::new()))
+                    } else {
+                        Ok(())
+                    }
+                }
+                _ => Err(Failure::Usage(e.render().to_string())),
+            };
+        }
+    };
+    let quiet = cli.quiet;
+    match cli.command {
+        Command::Check { netlist, json } => cmd::check::run(&netlist, json, quiet),
+        Command::Gen { what, output } => cmd::gen::run(what, output.as_deref()),
+        Command::Export {
+            ngspice: _,
+            netlist,
+            output,
+            linearize,
+        } => cmd::export::run(&netlist, output.as_deref(), linearize, quiet),
+        Command::Op { netlist, json, tol } => cmd::op::run(&netlist, json, &tol, quiet),
+        Command::Dc {
+            sweep,
+            netlist,
+            output,
+            tol,
+        } => match (sweep, netlist) {
+            (Some(DcCommand::Sweep(a)), _) => cmd::sweep::run(a, quiet),
+            (None, Some(n)) => cmd::sweep::run_dot_dc(&n, output.as_deref(), &tol, quiet),
+            (None, None) => Err(Failure::Usage(
+                "error: `sncircuit dc` needs `sweep P Q START STOP [NETLIST]` or a netlist with a .dc card\n\nExamples:\n  sncircuit dc sweep v1 v4 -100 100\n  sncircuit dc net.cir\n".into(),
+            )),
+        },
+        Command::Tran(a) => cmd::tran::run(a, quiet),
+    }
+}

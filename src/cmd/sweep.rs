@@ -1,0 +1,240 @@
+//! `sncircuit dc sweep` (Algorithm 1) and `sncircuit dc NETLIST` (`.dc` cards).
+
+use crate::cli::{SweepArgs, Tolerances};
+use crate::cmd::op::{dc_failure, pin_notes};
+use crate::load::{load, load_text, Loaded};
+use crate::out::{emit, write_atomic, CmdResult, Failure};
+use sncircuit_model::family::num;
+use sncircuit_model::{Analysis, SourceKind};
+use sncircuit_solve::sweep::{grid, sweep, two_terminal, SweepResult, SweepSpec};
+use sncircuit_solve::system::SweepParam;
+use std::fmt::Write as _;
+use std::path::Path;
+
+fn summary(r: &SweepResult, what: &str) -> String {
+    let mut s = format!(
+        "{what}: {} points, {} Newton iterations ({:.2}/point), {} factorizations ({:.2}/point), first point by {}, max KCL residual {:.2e} A{}\n",
+        r.points.len(),
+        r.newton_iterations,
+        r.iterations_per_point(),
+        r.factorizations,
+        r.factorizations_per_point(),
+        r.first.strategy.name(),
+        r.max_residual,
+        if r.arclength { ", pseudo-arclength continuation" } else { "" }
+    );
+    if r.refined_points > 0 {
+        let _ = writeln!(s, "  {} step(s) needed refinement", r.refined_points);
+    }
+    s
+}
+
+pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
+    let netlist = a.netlist.clone().or(a.netlist_pos.clone());
+    let mut l: Loaded = match &netlist {
+        Some(p) => load(p, quiet)?,
+        None => {
+            eprintln!("note: no netlist given; using the bundled section V network (netlists/paper/sec5.cir)");
+            load_text(
+                "sec5.cir (bundled)",
+                &sncircuit_model::gen::paper_sec5(),
+                quiet,
+            )?
+        }
+    };
+    super::apply_tolerances(&mut l.circuit.options, &a.tol)?;
+    let values = grid(a.start, a.stop, a.points, a.step)
+        .map_err(|e| Failure::Usage(format!("error: {e}\n")))?;
+    let (c, src) = two_terminal(&l.circuit, &a.p, &a.q, &a.without).map_err(|e| {
+        Failure::Input(format!(
+            "error: {e}\n  = help: name two nodes of the netlist (see `sncircuit check`)\n"
+        ))
+    })?;
+    let mut record = Vec::new();
+    for n in &a.nodes {
+        match c.node(n) {
+            Some(i) => record.push(i),
+            None => {
+                return Err(Failure::Input(format!(
+                    "error: --nodes: no node named `{n}`\n"
+                )))
+            }
+        }
+    }
+    let spec = SweepSpec {
+        param: SweepParam::VSource(src),
+        values,
+        record: record.clone(),
+    };
+    let r = sweep(&c, &spec, Default::default()).map_err(|e| dc_failure(&c, e, "the sweep"))?;
+    let folded = !r.folds.is_empty();
+    let mut csv = csv::Writer::from_writer(Vec::new());
+    let mut head = vec!["zeta".to_string(), "mu".to_string()];
+    head.extend(
+        a.nodes
+            .iter()
+            .map(|n| format!("V({})", n.to_ascii_lowercase())),
+    );
+    if folded {
+        head.push("branch".into());
+    }
+    csv.write_record(&head).expect("in-memory");
+    for p in &r.points {
+        let mut row = vec![num(p.value), num(p.response)];
+        row.extend(p.recorded.iter().map(|v| num(*v)));
+        if folded {
+            row.push(p.branch.to_string());
+        }
+        csv.write_record(&row).expect("in-memory");
+    }
+    let bytes = csv.into_inner().expect("in-memory");
+    let mut msg = summary(&r, &format!("sweep of V({},{})", a.p, a.q));
+    msg.push_str(&pin_notes(&c, &r.first));
+    if folded {
+        let _ = writeln!(
+            msg,
+            "warning: the terminal relation folds: {} turning point(s). The equivalent edge function does not exist there (its definition needs a unique flow for each ζ); the CSV lists every branch (column `branch`).",
+            r.folds.len()
+        );
+        for f in &r.folds {
+            let _ = writeln!(
+                msg,
+                "  fold at zeta = {} (mu = {})",
+                num(f.value),
+                num(f.response)
+            );
+        }
+    }
+    if let Some(name) = &a.emit_model {
+        if folded {
+            eprint!("{msg}");
+            return Err(Failure::NoConvergence(format!(
+                "error: --emit-model {name}: the sweep folds, so ψ̄ is not a function and no pwl model was written\n"
+            )));
+        }
+        let mut card = format!(
+            "* equivalent edge function between {} and {} of {} (sncircuit dc sweep, Algorithm 1)\n.model {name} pwl",
+            a.p,
+            a.q,
+            netlist.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "the bundled section V network".into())
+        );
+        let mut pts: Vec<(f64, f64)> = r.points.iter().map(|p| (p.value, p.response)).collect();
+        pts.sort_by(|x, y| x.0.partial_cmp(&y.0).unwrap());
+        pts.dedup_by(|x, y| x.0 == y.0);
+        for (k, (z, m)) in pts.iter().enumerate() {
+            if k % 4 == 0 {
+                card.push_str("\n+");
+            }
+            let _ = write!(card, " ({},{})", num(*z), num(*m));
+        }
+        card.push('\n');
+        let file = a
+            .model_file
+            .clone()
+            .unwrap_or_else(|| format!("{name}.model").into());
+        write_atomic(&file, card.as_bytes())?;
+        let _ = writeln!(
+            msg,
+            "wrote .model {name} pwl ({} points) to {}",
+            pts.len(),
+            file.display()
+        );
+    }
+    if a.json {
+        let j = serde_json::json!({
+            "points": r.points.len(),
+            "newton_iterations": r.newton_iterations,
+            "factorizations": r.factorizations,
+            "factorizations_per_point": r.factorizations_per_point(),
+            "iterations_per_point": r.iterations_per_point(),
+            "max_residual": r.max_residual,
+            "arclength": r.arclength,
+            "folds": r.folds,
+            "first_point": r.first,
+        });
+        let _ = writeln!(
+            msg,
+            "{}",
+            serde_json::to_string_pretty(&j).expect("serialisable")
+        );
+    }
+    emit(a.output.as_deref(), &bytes)?;
+    if !quiet || a.json {
+        eprint!("{msg}");
+    }
+    Ok(())
+}
+
+/// Runs the `.dc` card of a netlist.
+pub fn run_dot_dc(path: &Path, output: Option<&Path>, tol: &Tolerances, quiet: bool) -> CmdResult {
+    let mut l = load(path, quiet)?;
+    super::apply_tolerances(&mut l.circuit.options, tol)?;
+    let c = &l.circuit;
+    let Some((source, kind, index, start, stop, step)) = c.analyses.iter().find_map(|a| match a {
+        Analysis::Dc {
+            source,
+            kind,
+            index,
+            start,
+            stop,
+            step,
+        } => Some((source.clone(), *kind, *index, *start, *stop, *step)),
+        _ => None,
+    }) else {
+        return Err(Failure::Input(format!(
+            "error: {} has no .dc card\n  = help: add `.dc V1 0 5 0.1`, or use `sncircuit dc sweep P Q START STOP {}`\n",
+            path.display(),
+            path.display()
+        )));
+    };
+    let values = grid(start, stop, None, Some(step.abs()))
+        .map_err(|e| Failure::Input(format!("error: {e}\n")))?;
+    let param = match kind {
+        SourceKind::Voltage => SweepParam::VSource(index),
+        SourceKind::Current => SweepParam::ISource(index),
+    };
+    let spec = SweepSpec {
+        param,
+        values,
+        record: (0..c.nodes.len()).collect(),
+    };
+    let r = sweep(c, &spec, Default::default()).map_err(|e| dc_failure(c, e, "the .dc sweep"))?;
+    let mut csv = csv::Writer::from_writer(Vec::new());
+    let mut head = vec![source.clone()];
+    head.extend(c.nodes.iter().map(|n| format!("V({})", n.name)));
+    head.push(match kind {
+        SourceKind::Voltage => format!("I({source})"),
+        SourceKind::Current => format!("V({source})"),
+    });
+    let folded = !r.folds.is_empty();
+    if folded {
+        head.push("branch".into());
+    }
+    csv.write_record(&head).expect("in-memory");
+    for p in &r.points {
+        let mut row = vec![num(p.value)];
+        row.extend(p.recorded.iter().map(|v| num(*v)));
+        // SPICE reports the current through a V source from + to − inside it.
+        row.push(num(match kind {
+            SourceKind::Voltage => -p.response,
+            SourceKind::Current => p.response,
+        }));
+        if folded {
+            row.push(p.branch.to_string());
+        }
+        csv.write_record(&row).expect("in-memory");
+    }
+    emit(output, &csv.into_inner().expect("in-memory"))?;
+    if !quiet {
+        eprint!("{}", summary(&r, &format!(".dc {source}")));
+        eprint!("{}", pin_notes(c, &r.first));
+        for f in &r.folds {
+            eprintln!(
+                "warning: fold at {source} = {} (response {})",
+                num(f.value),
+                num(f.response)
+            );
+        }
+    }
+    Ok(())
+}
