@@ -3,7 +3,7 @@
 //! as a located diagnostic.
 
 use crate::circuit::*;
-use crate::expr::{self, Compiler, Funcs, ProbeScope, Recognised};
+use crate::expr::{self, follow_on, Compiler, Funcs, ProbeScope, Recognised};
 use crate::family::{self, linear::Linear, power::Power, pwl::Pwl, EdgeFn, ParamSpec};
 use sncircuit_netlist::ast::*;
 use sncircuit_netlist::{suggest, Diagnostic, Parsed, SourceMap, Span};
@@ -63,9 +63,14 @@ pub fn elaborate(parsed: &Parsed) -> Elaborated {
         },
         params: HashMap::new(),
         funcs: Funcs::new(),
+        failed: parsed.deck.broken.names.iter().cloned().collect(),
+        failed_nodes: parsed.deck.broken.nodes.iter().cloned().collect(),
+        node_spans: Vec::new(),
     };
     e.run(&parsed.deck);
     let ok = !e.diags.iter().any(|d| d.is_error());
+    // A follow-on error only repeats an earlier one.
+    e.diags.retain(|d| d.code != codes::FOLLOW_ON);
     Elaborated {
         circuit: ok.then_some(e.circuit),
         diagnostics: e.diags,
@@ -78,6 +83,13 @@ struct Elab<'a> {
     circuit: Circuit,
     params: HashMap<String, f64>,
     funcs: Funcs,
+    /// Parameters, functions, models and elements whose definition failed
+    /// with an error (their uses are not reported again).
+    failed: HashSet<String>,
+    /// Nodes of element cards that failed to parse.
+    failed_nodes: HashSet<String>,
+    /// Span of each node's first mention.
+    node_spans: Vec<Span>,
 }
 
 fn finite(v: f64, span: Span, what: &str) -> Result<f64, Diagnostic> {
@@ -100,7 +112,9 @@ impl<'a> Elab<'a> {
     }
 
     fn constant(&self, e: &SExpr, what: &str) -> Result<f64, Diagnostic> {
-        let v = Compiler::new(&self.params, &self.funcs, None).constant(e, what)?;
+        let v = Compiler::new(&self.params, &self.funcs, None)
+            .with_failed(&self.failed, &self.failed_nodes)
+            .constant(e, what)?;
         finite(v, e.span, what)
     }
 
@@ -171,7 +185,10 @@ impl<'a> Elab<'a> {
             if let Item::Element(el) = item {
                 for n in &el.nodes {
                     if n.text != "0" && n.text != "gnd" {
-                        self.circuit.add_node(&n.text);
+                        let i = self.circuit.add_node(&n.text);
+                        if i == self.node_spans.len() {
+                            self.node_spans.push(n.span);
+                        }
                     }
                 }
             }
@@ -278,6 +295,11 @@ impl<'a> Elab<'a> {
         for start in 0..defs.len() {
             self.eval_param(start, &defs, &deps, &mut state, &mut Vec::new());
         }
+        for (p, st) in defs.iter().zip(&state) {
+            if *st == 3 {
+                self.failed.insert(p.name.text.clone());
+            }
+        }
     }
 
     fn idents(&self, e: &SExpr, out: &mut HashSet<String>, funcs_seen: &mut HashSet<String>) {
@@ -325,6 +347,7 @@ impl<'a> Elab<'a> {
                         format!("parameter `{}` depends on itself", defs[i].name.text),
                     )
                     .at(defs[i].name.span)
+                    .label("its value refers back to it")
                     .note(format!("cycle: {}", chain.join(" -> ")))
                     .help("give one parameter of the cycle a value that does not refer back"),
                 );
@@ -438,7 +461,6 @@ impl<'a> Elab<'a> {
             def,
             values,
             mult,
-            model_span: m.span,
             name: m.name.text.clone(),
         })
     }
@@ -462,6 +484,7 @@ impl<'a> Elab<'a> {
                 format!("cannot read pwl table `{}`: {e}", full.display()),
             )
             .at(span)
+            .label("cannot read this file")
             .help("the path is relative to the netlist that names it")
         })?;
         let mut rdr = csv::ReaderBuilder::new()
@@ -528,6 +551,9 @@ impl<'a> Elab<'a> {
                     let base = match models.get(&mname.text) {
                         Some(Ok(b)) => b,
                         Some(Err(())) => return Ok(()), // already reported
+                        None if self.failed.contains(&mname.text) => {
+                            return Err(follow_on(mname.span))
+                        }
                         None => {
                             let names: Vec<&str> = models.keys().map(String::as_str).collect();
                             let d = Diagnostic::error(
@@ -587,7 +613,8 @@ impl<'a> Elab<'a> {
                     known_nodes: known.clone(),
                     element: el.name.text.clone(),
                 };
-                let mut c = Compiler::new(&self.params, &self.funcs, Some(&scope));
+                let mut c = Compiler::new(&self.params, &self.funcs, Some(&scope))
+                    .with_failed(&self.failed, &self.failed_nodes);
                 let compiled = c.branch_function(v)?;
                 if let Some(p) = el.params.first() {
                     return Err(unknown_param(&p.name, "behavioural source", &[]));
@@ -750,6 +777,7 @@ impl<'a> Elab<'a> {
             self.push(
                 Diagnostic::warning(codes::PSI0, format!("edge `{}`: ψ(0) = {f0} ≠ 0", el.name.text))
                     .at(el.value.as_ref().map(|v| v.span).unwrap_or(el.span))
+                    .label(format!("ψ(0) = {f0}"))
                     .note("the paper's theory assumes ψ(0) = 0; sign and convergence results do not apply to this edge")
                     .help("subtract ψ(0) if the offset is not intended"),
             );
@@ -798,7 +826,6 @@ impl<'a> Elab<'a> {
                 def,
                 values,
                 mult: model_mult,
-                model_span,
                 name,
             } => {
                 let mut vals = values.clone();
@@ -824,6 +851,10 @@ impl<'a> Elab<'a> {
                                 ),
                             )
                             .at(el.span)
+                            .label(format!(
+                                "`{}` is set neither here nor on `.model {name}`",
+                                def.params[k].name
+                            ))
                             .note(format!("`{}`: {}", def.params[k].name, def.params[k].doc))
                             .help(format!(
                                 "set it on the .model card or the edge: {}={}",
@@ -838,12 +869,12 @@ impl<'a> Elab<'a> {
                     nums[0] *= m;
                 }
                 (def.build)(&nums).map_err(|msg| {
-                    let span = vals
-                        .iter()
-                        .flatten()
-                        .map(|(_, s)| *s)
-                        .find(|s| *s != *model_span)
-                        .unwrap_or(el.span);
+                    // The message names the offending parameter ("alpha must be
+                    // positive"): point at where that value was written.
+                    let k = msg
+                        .split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+                        .find_map(|w| def.params.iter().position(|p| p.name == w));
+                    let span = k.and_then(|k| vals[k].map(|(_, s)| s)).unwrap_or(el.span);
                     Diagnostic::error(
                         codes::OUT_OF_RANGE,
                         format!("edge `{}` ({}): {msg}", el.name.text, def.name),
@@ -863,6 +894,7 @@ impl<'a> Elab<'a> {
                 self.circuit.nodes[i].ic = Some(v);
                 Ok(())
             }
+            None if self.failed_nodes.contains(&ic.node.text) => Err(follow_on(ic.node.span)),
             None => {
                 let names: Vec<&str> = self.circuit.node_index.keys().map(String::as_str).collect();
                 let d = if ic.node.text == "0" || ic.node.text == "gnd" {
@@ -896,6 +928,8 @@ impl<'a> Elab<'a> {
             (SourceKind::Voltage, i)
         } else if let Some(i) = self.circuit.isources.iter().position(|s| &s.name == name) {
             (SourceKind::Current, i)
+        } else if self.failed.contains(name) {
+            return Err(follow_on(dc.source.span));
         } else {
             let names: Vec<&str> = self
                 .circuit
@@ -958,13 +992,20 @@ impl<'a> Elab<'a> {
             return Err(
                 Diagnostic::error(codes::BAD_TRAN, "`.tran` tstep must be positive")
                     .at(t.tstep.span)
+                    .label(format!("tstep = {tstep}"))
                     .help("write .tran 0.01 10"),
             );
         }
         if !(tstop > 0.0) || tstart >= tstop || tstart < 0.0 {
+            // Point at tstart when it is the value out of place.
+            let (span, label) = match &t.tstart {
+                Some(e) if tstop > 0.0 => (e.span, format!("tstart = {tstart}, tstop = {tstop}")),
+                _ => (t.tstop.span, format!("tstop = {tstop}")),
+            };
             return Err(
                 Diagnostic::error(codes::BAD_TRAN, "`.tran` needs 0 ≤ tstart < tstop")
-                    .at(t.tstop.span)
+                    .at(span)
+                    .label(label)
                     .help("write .tran tstep tstop [tstart [tmax]]"),
             );
         }
@@ -1090,7 +1131,8 @@ impl<'a> Elab<'a> {
                     codes::UNKNOWN_OPTION,
                     format!("option `{name}` is not used by sncircuit"),
                 )
-                .at(o.name.span);
+                .at(o.name.span)
+                .label("unknown option");
                 let d = match suggest(name, &known) {
                     Some(s) => d.help(format!("did you mean `{s}`?")),
                     None => d.note(format!("sncircuit options: {}", known.join(" "))),
@@ -1112,12 +1154,17 @@ impl<'a> Elab<'a> {
             }
         }
         let mut warns = Vec::new();
+        // After an error, elements are missing and these warnings would only mislead.
+        let errors = self.diags.iter().any(|d| d.is_error());
         for (i, n) in c.nodes.iter().enumerate() {
-            if !has_edge[i] {
-                warns.push(
+            if !has_edge[i] && !errors {
+                let mut d =
                     Diagnostic::warning(codes::NO_EDGE, format!("node `{}` has no edge", n.name))
-                        .note("it is connected only to sources or its capacitor; no current flows through edges there"),
-                );
+                        .note("it is connected only to sources or its capacitor; no current flows through edges there");
+                if let Some(s) = self.node_spans.get(i) {
+                    d = d.at(*s).label("first mentioned here");
+                }
+                warns.push(d);
             }
         }
         if c.nodes.is_empty() && !self.diags.iter().any(|d| d.is_error()) {
@@ -1138,7 +1185,6 @@ enum ModelBase {
         def: &'static family::FamilyDef,
         values: Vec<Option<(f64, Span)>>,
         mult: Option<f64>,
-        model_span: Span,
         name: String,
     },
 }

@@ -12,7 +12,7 @@
 
 use sncircuit_netlist::ast::{BinOp, SExpr, SExprKind, UnOp};
 use sncircuit_netlist::{Diagnostic, Span};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 
 /// Built-in functions.
@@ -497,6 +497,9 @@ pub struct Compiler<'a> {
     /// Function-argument bindings while inlining a `.func`.
     bindings: Vec<HashMap<String, (CExpr, Dep)>>,
     stack: Vec<String>,
+    /// Names (parameters, functions) and nodes whose definition already
+    /// failed with an error: uses of them are reported as [`codes::FOLLOW_ON`].
+    failed: Option<(&'a HashSet<String>, &'a HashSet<String>)>,
 }
 
 pub mod codes {
@@ -509,6 +512,15 @@ pub mod codes {
     pub const NOT_CONSTANT: &str = "E0220";
     pub const PWL_ARGS: &str = "E0221";
     pub const UNKNOWN_NODE: &str = "E0222";
+    /// Not shown: an error caused by an earlier error (a use of a parameter,
+    /// function, model or node whose definition failed). `elaborate` drops
+    /// these from its diagnostics.
+    pub const FOLLOW_ON: &str = "E0299";
+}
+
+/// An error that only repeats an earlier one (dropped by `elaborate`).
+pub fn follow_on(span: Span) -> Diagnostic {
+    Diagnostic::error(codes::FOLLOW_ON, "follows from an earlier error").at(span)
 }
 
 impl<'a> Compiler<'a> {
@@ -523,7 +535,27 @@ impl<'a> Compiler<'a> {
             scope,
             bindings: Vec::new(),
             stack: Vec::new(),
+            failed: None,
         }
+    }
+
+    /// Treats uses of these names (parameters, functions) and nodes as
+    /// consequences of earlier errors rather than as unknown.
+    pub fn with_failed(
+        mut self,
+        names: &'a HashSet<String>,
+        nodes: &'a HashSet<String>,
+    ) -> Compiler<'a> {
+        self.failed = Some((names, nodes));
+        self
+    }
+
+    fn failed_name(&self, name: &str) -> bool {
+        self.failed.is_some_and(|(n, _)| n.contains(name))
+    }
+
+    fn failed_node(&self, node: &str) -> bool {
+        self.failed.is_some_and(|(_, n)| n.contains(node))
     }
 
     /// Compiles to a constant (element values, model parameters).
@@ -609,6 +641,9 @@ impl<'a> Compiler<'a> {
                     "e" => return Ok((CExpr::Const(std::f64::consts::E), Dep::Const)),
                     _ => {}
                 }
+                if self.failed_name(name) {
+                    return Err(follow_on(e.span));
+                }
                 let names: Vec<&str> = self.params.keys().map(String::as_str).collect();
                 let mut d = Diagnostic::error(codes::UNKNOWN_PARAM, format!("unknown parameter `{name}`"))
                     .at(e.span)
@@ -635,6 +670,9 @@ impl<'a> Compiler<'a> {
                     }
                     if scope.neg.as_deref() == Some(t) {
                         return Ok((0.0, 1.0));
+                    }
+                    if self.failed_node(t) {
+                        return Err(follow_on(nspan));
                     }
                     if scope.known_nodes.contains(t) {
                         Err(Diagnostic::error(
@@ -746,6 +784,7 @@ impl<'a> Compiler<'a> {
                     ),
                 )
                 .at(e.span)
+                .label(format!("{} argument(s) given", args.len()))
                 .help(format!("call it as {name}({})", params.join(", "))));
             }
             if self.stack.iter().any(|s| s == name) || self.stack.len() > 64 {
@@ -754,6 +793,7 @@ impl<'a> Compiler<'a> {
                     format!("function `{name}` calls itself"),
                 )
                 .at(e.span)
+                .label("recursive call")
                 .note(format!("call chain: {} -> {name}", self.stack.join(" -> ")))
                 .help(".func definitions may not be recursive"));
             }
@@ -800,6 +840,9 @@ impl<'a> Compiler<'a> {
             return Ok((CExpr::Pwl(Box::new(x), pts.into()), dep));
         }
         let Some((b, arity)) = Builtin::lookup(name) else {
+            if self.failed_name(name) {
+                return Err(follow_on(e.span));
+            }
             let mut names: Vec<&str> = BUILTIN_NAMES.to_vec();
             names.extend(self.funcs.keys().map(String::as_str));
             let d = Diagnostic::error(codes::UNKNOWN_FUNC, format!("unknown function `{name}`"))
@@ -818,6 +861,7 @@ impl<'a> Compiler<'a> {
                 format!("`{name}` takes {arity} argument(s), given {}", args.len()),
             )
             .at(e.span)
+            .label(format!("{} argument(s) given", args.len()))
             .help(if arity == 1 {
                 format!("call it as {name}(x)")
             } else {

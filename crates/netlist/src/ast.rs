@@ -174,4 +174,16 @@ pub struct Deck {
     pub title: String,
     pub title_span: Span,
     pub items: Vec<Item>,
+    /// What cards with syntax errors tried to define, so that elaboration
+    /// does not report every later use of them as unknown.
+    pub broken: Broken,
+}
+
+/// Names defined by cards that failed to parse (lower case).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Broken {
+    /// `.param`, `.func` and `.model` names, and element names.
+    pub names: Vec<String>,
+    /// Nodes named by element cards that failed to parse.
+    pub nodes: Vec<String>,
 }

@@ -113,10 +113,10 @@ impl Diagnostic {
             .with_code(self.code)
             .with_message(&self.message)
             .with_config(config);
-        let mut label = Label::new((name.clone(), range));
-        if let Some(l) = &self.label {
-            label = label.with_message(l);
-        }
+        // ariadne draws no underline for a label without a message (only
+        // colour), so a plain-text rendering would show no caret at all.
+        let label =
+            Label::new((name.clone(), range)).with_message(self.label.as_deref().unwrap_or("here"));
         b = b.with_label(label);
         for n in &self.notes {
             b = b.with_note(n);

@@ -239,12 +239,13 @@ impl<'a> P<'a> {
                 }
             };
             let Some((rest, bop)) = found else { break };
-            if ws(rest).is_empty() {
+            let r = ws(rest);
+            if r.is_empty() || r.starts_with([')', '}', ',', ':']) {
                 return self.err(
                     j,
-                    1,
+                    j.len() - rest.len(),
                     format!("`{}` needs a right-hand operand", bop.symbol()),
-                    None,
+                    Some("write an operand after the operator, or remove the operator"),
                 );
             }
             let (rest, rhs) = self.binary(rest, level + 1)?;
@@ -370,6 +371,15 @@ impl<'a> P<'a> {
             self.depth -= 1;
             let rest = ws(rest);
             let Some(rest) = rest.strip_prefix(close) else {
+                if let Some(x) = rest.chars().next().filter(|x| !matches!(x, ')' | '}')) {
+                    // Something follows the operand that cannot continue it.
+                    return self.err(
+                        rest,
+                        x.len_utf8(),
+                        format!("expected an operator or `{close}`, found `{x}`"),
+                        Some("an operator may be missing here"),
+                    );
+                }
                 let lo = self.off(start);
                 return Err(ExprError {
                     lo,

@@ -287,7 +287,7 @@ pub fn tokens(text: &str, from: usize) -> Result<Vec<Tok>, LexError> {
                     lo: i,
                     hi: i + 1,
                     msg: "unmatched `}`".into(),
-                    help: None,
+                    help: Some("remove it, or open the expression with `{`".into()),
                 })
             }
             b'\'' | b'"' => {

@@ -69,6 +69,7 @@ pub fn parse_file(path: &Path) -> Parsed {
                     title: String::new(),
                     title_span: Span::new(fid, 0, 0),
                     items: vec![],
+                    broken: Broken::default(),
                 },
                 sources,
                 diagnostics: vec![Diagnostic::error(
@@ -106,6 +107,7 @@ fn parse_source(
         ended: false,
         errors: 0,
         title_override: None,
+        broken: Broken::default(),
     };
     let fid = p.sources.add(name, canon.clone(), text);
     let text = p.sources.file(fid).text.clone();
@@ -125,6 +127,7 @@ fn parse_source(
             title,
             title_span,
             items: p.items,
+            broken: p.broken,
         },
         sources: p.sources,
         diagnostics: p.diags,
@@ -140,6 +143,7 @@ struct Parser {
     errors: usize,
     /// Set by `.title`.
     title_override: Option<String>,
+    broken: Broken,
 }
 
 struct CardCtx<'c> {
@@ -231,6 +235,10 @@ impl<'c> CardCtx<'c> {
                     .at(self.tspan(t))
                     .label("overflows to infinity")
                     .help("use a value within ±1.8e308")),
+                None if lex::number_prefix(w).is_some() => Err(Diagnostic::error(codes::BAD_VALUE, format!("expected {what}, found the malformed number `{w}`"))
+                    .at(self.tspan(t))
+                    .label("not a number")
+                    .help("numbers are digits with an optional exponent, one scale suffix and unit letters: 4.7k, 1e-3, 2meg, 10uF")),
                 None => Err(Diagnostic::error(codes::BAD_VALUE, format!("expected {what}, found `{w}`"))
                     .at(self.tspan(t))
                     .label("not a number")
@@ -367,14 +375,22 @@ impl Parser {
                     _ => match self.directive(&cx, dir, after) {
                         Ok(Some(item)) => self.items.push(item),
                         Ok(None) => {}
-                        Err(d) => self.error(d),
+                        Err(d) => {
+                            if d.is_error() {
+                                self.record_broken_directive(dir, &text[after..]);
+                            }
+                            self.error(d)
+                        }
                     },
                 }
                 continue;
             }
             match self.element(&cx) {
                 Ok(e) => self.items.push(Item::Element(e)),
-                Err(d) => self.error(d),
+                Err(d) => {
+                    self.record_broken_element(&lower);
+                    self.error(d)
+                }
             }
         }
         if let Some(start) = in_control {
@@ -383,6 +399,61 @@ impl Parser {
                     .at(start)
                     .help("close it with .endc"),
             );
+        }
+    }
+
+    /// Remembers what a `.param`, `.func` or `.model` card that failed to
+    /// parse defines (a best-effort scan of its text).
+    fn record_broken_directive(&mut self, dir: &str, rest: &str) {
+        let is_name = |w: &str| {
+            w.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_')
+                && w.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        };
+        match dir {
+            "model" | "func" => {
+                let w = rest
+                    .split(|c: char| c.is_whitespace() || c == '(')
+                    .find(|w| !w.is_empty())
+                    .unwrap_or("");
+                if is_name(w) {
+                    self.broken.names.push(w.to_ascii_lowercase());
+                }
+            }
+            "param" => {
+                // Every `name =` on the card.
+                let b = rest.as_bytes();
+                for (i, _) in rest.match_indices('=') {
+                    if b.get(i + 1) == Some(&b'=')
+                        || (i > 0 && matches!(b[i - 1], b'=' | b'!' | b'<' | b'>'))
+                    {
+                        continue;
+                    }
+                    let before = rest[..i].trim_end();
+                    let start = before
+                        .rfind(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+                        .map_or(0, |k| k + 1);
+                    let w = &before[start..];
+                    if is_name(w) {
+                        self.broken.names.push(w.to_ascii_lowercase());
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Remembers the name and nodes of an element card that failed to parse.
+    fn record_broken_element(&mut self, lower: &str) {
+        let mut words = lower.split_whitespace();
+        if let Some(name) = words.next() {
+            self.broken.names.push(name.to_string());
+        }
+        for w in words.take(2) {
+            if w.chars()
+                .all(|c| !matches!(c, '=' | '{' | '}' | '(' | ')' | '\'' | '"' | ','))
+            {
+                self.broken.nodes.push(w.to_string());
+            }
         }
     }
 
@@ -656,7 +727,7 @@ impl Parser {
                 let what = match c {
                     'l' => "inductors (L)",
                     'e' | 'f' | 'g' | 'h' => "controlled sources (E, F, G, H)",
-                    'd' => "diodes (D); use `.model NAME tunnel(...)` or a B-source edge",
+                    'd' => "diodes (D)",
                     'q' | 'j' | 'm' | 'z' => "transistors",
                     'x' => "subcircuit instances (X)",
                     'k' => "coupled inductors (K)",
@@ -673,10 +744,15 @@ impl Parser {
                 } else {
                     format!("{what} are not supported")
                 };
+                let help = if c == 'd' {
+                    "model a diode as an edge: a B-source I={is*(exp(V(a,b)/vt)-1)} or R1 a b MODEL with `.model MODEL tunnel(...)`"
+                } else {
+                    "sncircuit elements: R (edge), C (node capacitance), V, I (DC sources), B (behavioural edge I={expr})"
+                };
                 return Err(Diagnostic::error(codes::UNSUPPORTED_ELEMENT, msg)
                     .at(card.span(0, wl))
                     .label("unsupported element")
-                    .help("sncircuit elements: R (edge), C (node capacitance), V, I (DC sources), B (behavioural edge I={expr})"));
+                    .help(help));
             }
         };
         let toks = lex::tokens(&card.text, 0).map_err(|e| cx.lex_err(e))?;
@@ -859,7 +935,11 @@ impl Parser {
                     let is_param = rest.get(1).map(|t| &t.kind) == Some(&TokKind::Eq);
                     if !is_param {
                         match &t.kind {
-                            TokKind::Word(w) if lex::spice_number(w).is_none() => {
+                            // A word that starts like a number is a malformed value, not a model name.
+                            TokKind::Word(w)
+                                if lex::spice_number(w).is_none()
+                                    && lex::number_prefix(w).is_none() =>
+                            {
                                 if kind == ElementKind::C {
                                     return Err(cx.value(t, "a capacitance").unwrap_err());
                                 }
@@ -1005,7 +1085,9 @@ fn parse_params(cx: &CardCtx, after: usize) -> Result<Vec<Param>, Diagnostic> {
             (e, end + 2)
         } else {
             let (e, rest) = expr::parse_prefix(t, pos).map_err(|e| cx.expr_err(e))?;
-            (e, t.len() - rest.len())
+            // `parse_prefix` skips the blanks after the expression; stop before
+            // them so that the separator check below sees them.
+            (e, t[..t.len() - rest.len()].trim_end().len())
         };
         out.push(Param {
             name,
