@@ -46,18 +46,20 @@ pub fn paper_example1(e1_deadzone: bool) -> String {
     s.push_str(
         ".ic V(v1)=3 V(v2)=1 V(v3)=-3 V(v4)=-1 V(v5)=0 V(v6)=-2\n\
          .options reltol=1e-6 abstol=1e-12 vntol=1e-9\n\
-         .tran 0.05 20\n\
+         .tran 0.05 60\n\
          .end\n",
     );
     s
 }
 
-/// The dead-zone edges e6–e9 of Example 1 (reconstruction, docs/paper.md).
+/// The dead-zone edges e6–e9 of Example 1 (reconstruction, docs/paper.md):
+/// of the 210 ways to place four edges on the node pairs the tree leaves
+/// free, this one reproduces the paper's cluster distance 0.48 (0.4806).
 pub const EXAMPLE1_DEADZONE_EDGES: [(&str, &str, &str); 4] = [
-    ("e6", "v2", "v6"),
-    ("e7", "v3", "v5"),
+    ("e6", "v1", "v4"),
+    ("e7", "v1", "v5"),
     ("e8", "v2", "v4"),
-    ("e9", "v5", "v6"),
+    ("e9", "v3", "v5"),
 ];
 
 /// The cocontent example: e1 from v1 to v2 (ψ = ζ/2), e2 from v2 to v3
@@ -131,7 +133,7 @@ pub fn paper_sec5() -> String {
         .collect();
     let _ = writeln!(s, ".ic {}", ics[..6].join(" "));
     let _ = writeln!(s, "+ {}", ics[6..].join(" "));
-    s.push_str(".options reltol=1e-6 abstol=1e-12 vntol=1e-9\n.tran 0.01 10\n.end\n");
+    s.push_str(".options reltol=1e-6 abstol=1e-12 vntol=1e-9\n.tran 0.01 40\n.end\n");
     s
 }
 

@@ -15,3 +15,4 @@ pub mod op;
 pub mod prune;
 pub mod sweep;
 pub mod system;
+pub mod tran;

@@ -387,6 +387,10 @@ pub struct HybridOpts {
     pub reuse: bool,
     /// Require at least one full step before declaring convergence.
     pub min_iter: usize,
+    /// Apply SPICE's device-current test (DC). Transients judge convergence
+    /// on potentials and the residual of the discretised equations instead:
+    /// at consensus, power-law currents are set by rounding in the tensions.
+    pub current_test: bool,
 }
 
 /// Hybrid Newton from `st`. On return `st` and `w` hold the last iterate
@@ -411,7 +415,8 @@ pub fn hybrid(
             rep.nonfinite_edge = Some(b);
             break;
         }
-        let settled = currents_settled(tol, w) || iter == 0 && opts.min_iter == 0;
+        let settled =
+            !opts.current_test || currents_settled(tol, w) || iter == 0 && opts.min_iter == 0;
         if last_step_small
             && settled
             && iter >= opts.min_iter

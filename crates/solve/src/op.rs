@@ -274,6 +274,7 @@ impl Dc {
             max_iter,
             reuse: false,
             min_iter: 1,
+            current_test: true,
         };
         hybrid(
             &self.sys,
@@ -603,6 +604,7 @@ impl Dc {
             max_iter: max_iter.max(1),
             reuse: self.reuse_ok,
             min_iter: 1,
+            current_test: true,
         };
         self.sys.set_param(p, value);
         if self.zero_is_exact() {

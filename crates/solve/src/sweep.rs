@@ -503,6 +503,7 @@ fn arclength(
                 max_iter: dc.tol.itl.max(1),
                 reuse: false,
                 min_iter: 1,
+                current_test: true,
             };
             let r = hybrid(
                 &dc.sys,

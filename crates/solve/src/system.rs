@@ -91,16 +91,27 @@ impl System {
     /// group roots / pinned references when possible (e.g. the Q terminal of
     /// a sweep).
     pub fn new(c: &Circuit, prefer_root: &[usize]) -> Result<System, SystemError> {
-        Self::build(c, prefer_root, false)
+        Self::build(c, prefer_root, false, true)
+    }
+
+    /// The system for transients: every group is an unknown (floating
+    /// components are not pinned: their capacitors hold them).
+    pub fn new_transient(c: &Circuit) -> Result<System, SystemError> {
+        Self::build(c, &[], false, false)
     }
 
     /// Like [`System::new`], collapsing hanging blocks that carry no current
     /// at DC (see [`crate::prune`]). For DC analyses only.
     pub fn new_dc(c: &Circuit, prefer_root: &[usize]) -> Result<System, SystemError> {
-        Self::build(c, prefer_root, true)
+        Self::build(c, prefer_root, true, true)
     }
 
-    fn build(c: &Circuit, prefer_root: &[usize], prune: bool) -> Result<System, SystemError> {
+    fn build(
+        c: &Circuit,
+        prefer_root: &[usize],
+        prune: bool,
+        pin: bool,
+    ) -> Result<System, SystemError> {
         let n = c.nodes.len();
         let (alias, collapsed) = if prune {
             crate::prune::hanging_aliases(c, prefer_root)
@@ -188,7 +199,7 @@ impl System {
         // a floating component.
         let mut pinned_root_of_comp: Vec<Option<usize>> = vec![None; comps.len()];
         for (k, comp) in comps.iter().enumerate() {
-            if comp.grounded {
+            if comp.grounded || !pin {
                 continue;
             }
             // Preferred reference inside this component.
@@ -515,6 +526,26 @@ impl System {
     }
 
     /// Edge endpoints' nodes (for messages).
+    /// The unknowns from node potentials: each group's root value is the
+    /// potential of its first member minus that member's offset. Nodes fixed
+    /// by sources keep their source-given potentials.
+    pub fn unknowns_from(&self, y: &[f64]) -> Vec<f64> {
+        let mut x = vec![0.0; self.nvar];
+        let mut set = vec![false; self.nvar];
+        let zero = vec![0.0; self.nvar];
+        let mut off = vec![0.0; self.nnodes];
+        self.potentials(&zero, &mut off);
+        for n in 0..self.nnodes {
+            if let Some(v) = self.node_var[n] {
+                if !set[v as usize] {
+                    x[v as usize] = y[n] - off[n];
+                    set[v as usize] = true;
+                }
+            }
+        }
+        x
+    }
+
     pub fn edge_nodes(&self, k: usize) -> (Option<usize>, Option<usize>) {
         let e = &self.edges[k];
         (e.na.map(|x| x as usize), e.nb.map(|x| x as usize))

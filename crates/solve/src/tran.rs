@@ -1,0 +1,449 @@
+//! Transient simulation of the RC network C·ẏ = −E·ψ(Eᵀy) + sources.
+//!
+//! Variable-step BDF2 (SPICE's Gear-2) started with backward Euler. Each step
+//! solves the discretised nodal equations with the hybrid Newton iteration
+//! (power-law edges in current-controlled form), reusing the symbolic
+//! factorisation. The local truncation error is estimated by the Milne
+//! device — the difference between the polynomial predictor and the
+//! corrector, scaled by the ratio of their error constants for the actual
+//! step sizes — and held below `trtol·(reltol·|y| + vntol)` per node. Outputs
+//! on the requested grid are interpolated with the step's quadratic.
+//!
+//! Because every edge current leaves one node and enters another, 1ᵀ·KCL = 0
+//! and BDF conserves Σ C_i y_i exactly (the predictor is a combination of
+//! past states with weights summing to one, and each Newton step solves the
+//! linear part exactly), so the charge drift is at rounding level: a free,
+//! sharp check on the integrator.
+
+use crate::linsys::{BackendChoice, LinError, LinSolver};
+use crate::newton::{hybrid, Edges, Extra, HybridOpts, State, Tol, Work};
+use crate::system::{System, SystemError};
+use sncircuit_model::Circuit;
+
+/// What to simulate.
+#[derive(Debug, Clone)]
+pub struct TranSpec {
+    pub tstart: f64,
+    pub tstop: f64,
+    /// Output interval.
+    pub tstep: f64,
+    /// Largest internal step (default (tstop − 0)/50).
+    pub tmax: Option<f64>,
+    /// Initial potential of every node.
+    pub initial: Vec<f64>,
+    /// Nodes to record.
+    pub record: Vec<usize>,
+    /// Record every accepted step instead of the output grid.
+    pub every_step: bool,
+    /// Stop when ‖ẏ‖∞ stays below this for the last steps.
+    pub steady: Option<f64>,
+}
+
+/// How the run ended.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum Stop {
+    Completed,
+    /// ‖ẏ‖∞ fell below the steady-state tolerance at this time.
+    SteadyState {
+        time: f64,
+    },
+    /// A potential exceeded the divergence bound.
+    Diverged {
+        time: f64,
+        nodes: Vec<usize>,
+    },
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TranStats {
+    pub accepted: usize,
+    pub rejected: usize,
+    pub newton_iterations: usize,
+    pub factorizations: usize,
+    pub smallest_step: f64,
+    pub largest_step: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct TranResult {
+    pub times: Vec<f64>,
+    /// Recorded potentials, one row per time.
+    pub rows: Vec<Vec<f64>>,
+    pub final_time: f64,
+    pub final_potentials: Vec<f64>,
+    /// max |ẏ| at the end.
+    pub final_rate: f64,
+    pub stop: Stop,
+    pub stats: TranStats,
+    pub charge_initial: f64,
+    pub charge_final: f64,
+}
+
+impl TranResult {
+    /// |Σ C y(end) − Σ C y(0)| relative to Σ C |y(0)|.
+    pub fn charge_drift(&self, c: &Circuit) -> f64 {
+        let scale: f64 = c
+            .nodes
+            .iter()
+            .zip(&self.final_potentials)
+            .map(|(n, _)| n.capacitance)
+            .sum::<f64>()
+            * self
+                .final_potentials
+                .iter()
+                .fold(0.0f64, |a, b| a.max(b.abs()))
+                .max(1e-300);
+        (self.charge_final - self.charge_initial).abs() / scale
+    }
+}
+
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum TranError {
+    #[error("{0}")]
+    System(#[from] SystemError),
+    #[error("{0}")]
+    Linear(#[from] LinError),
+    #[error("timestep too small at t = {time:e} (h = {step:e}): the Newton iteration does not converge there{detail}")]
+    StepTooSmall {
+        time: f64,
+        step: f64,
+        detail: String,
+    },
+    #[error("the transient needs at least one node")]
+    Empty,
+}
+
+/// Runs a transient.
+pub fn transient(
+    c: &Circuit,
+    spec: &TranSpec,
+    backend: BackendChoice,
+) -> Result<TranResult, TranError> {
+    let sys = System::new_transient(c)?;
+    let o = &c.options;
+    let tol = Tol {
+        reltol: o.reltol,
+        abstol: o.abstol,
+        vntol: o.vntol,
+        gmin: 0.0,
+        itl: o.itl4.max(1),
+    };
+    let edges = Edges::new(c, &tol);
+    let lin = LinSolver::new(sys.pattern.clone(), backend)?;
+    let mut w = Work::new(&sys, lin);
+    let n = sys.nvar;
+    let nn = sys.nnodes;
+    let mut st = State {
+        x: sys.unknowns_from(&spec.initial),
+        vhat: vec![0.0; sys.nedges()],
+    };
+    let span = spec.tstop;
+    let tmax = spec.tmax.unwrap_or(span / 50.0).min(span).max(1e-300);
+    let hmin = 1e-14 * span.max(1e-300);
+    let cap: Vec<f64> = sys.cap.clone();
+    let opts = HybridOpts {
+        max_iter: tol.itl.max(4),
+        reuse: false,
+        min_iter: 1,
+        current_test: false,
+    };
+
+    let mut y = vec![0.0; nn];
+    sys.potentials(&st.x, &mut y);
+    {
+        let mut v = vec![0.0; sys.nedges()];
+        sys.tensions(&y, &mut v);
+        st.vhat.copy_from_slice(&v);
+    }
+    let charge = |y: &[f64]| -> f64 {
+        c.nodes
+            .iter()
+            .zip(y)
+            .map(|(nd, v)| nd.capacitance * v)
+            .sum()
+    };
+    let charge_initial = charge(&y);
+
+    // History: (t, x) of the last three accepted points.
+    let mut hist: Vec<(f64, Vec<f64>)> = vec![(0.0, st.x.clone())];
+    let mut times = Vec::new();
+    let mut rows = Vec::new();
+    let record = |y: &[f64]| -> Vec<f64> { spec.record.iter().map(|&k| y[k]).collect() };
+    let mut next_out = 0usize; // index of the next output time
+    let out_time = |k: usize| spec.tstart + k as f64 * spec.tstep;
+    let n_out = (((spec.tstop - spec.tstart) / spec.tstep) + 1e-9).floor() as usize + 1;
+    if spec.every_step || spec.tstart == 0.0 {
+        times.push(0.0);
+        rows.push(record(&y));
+        if !spec.every_step {
+            next_out = 1;
+        }
+    } else {
+        while next_out < n_out && out_time(next_out) <= 0.0 {
+            next_out += 1;
+        }
+    }
+
+    let mut stats = TranStats {
+        accepted: 0,
+        rejected: 0,
+        newton_iterations: 0,
+        factorizations: 0,
+        smallest_step: f64::INFINITY,
+        largest_step: 0.0,
+    };
+    let mut t = 0.0f64;
+    let mut h = (spec.tstep.min(tmax) * 1e-3).max(hmin * 10.0);
+    let mut extra = Extra {
+        diag: vec![0.0; n],
+        rhs: vec![0.0; n],
+        shunt: 0.0,
+    };
+    let mut stop = Stop::Completed;
+    let mut slow_steps = 0usize;
+    let mut fails_in_row = 0usize;
+    let mut last_rate = f64::INFINITY;
+    let mut ypred = vec![0.0; nn];
+    let mut xpred = vec![0.0; n];
+    let f0 = w.lin.stats.factorizations;
+    while t < spec.tstop * (1.0 - 1e-12) {
+        if t + h > spec.tstop {
+            h = spec.tstop - t;
+        }
+        // Order: BDF1 for the first step, BDF2 after.
+        let order = if hist.len() >= 2 { 2 } else { 1 };
+        let (tn, xn) = (hist[hist.len() - 1].0, hist[hist.len() - 1].1.clone());
+        let h1 = if hist.len() >= 2 {
+            tn - hist[hist.len() - 2].0
+        } else {
+            0.0
+        };
+        // Coefficients: x − a1 x_n − a2 x_{n−1} = h β f.
+        let (a1, a2, beta) = if order == 2 {
+            let om = h / h1;
+            (
+                (1.0 + om).powi(2) / (1.0 + 2.0 * om),
+                -om * om / (1.0 + 2.0 * om),
+                (1.0 + om) / (1.0 + 2.0 * om),
+            )
+        } else {
+            (1.0, 0.0, 1.0)
+        };
+        // Predictor: polynomial through the history (weights sum to 1).
+        predict(&hist, t + h, &mut xpred);
+        let xprev = if order == 2 {
+            hist[hist.len() - 2].1.clone()
+        } else {
+            xn.clone()
+        };
+        for k in 0..n {
+            let d = cap[k] / (h * beta);
+            extra.diag[k] = d;
+            extra.rhs[k] = d * (a1 * xn[k] + a2 * xprev[k]);
+        }
+        let save = st.clone();
+        st.x.copy_from_slice(&xpred);
+        // v̂ of current-controlled edges from the predicted tensions.
+        sys.potentials(&st.x, &mut ypred);
+        {
+            let mut v = vec![0.0; sys.nedges()];
+            sys.tensions(&ypred, &mut v);
+            st.vhat.copy_from_slice(&v);
+        }
+        let r = hybrid(&sys, &edges, &mut st, &extra, &tol, opts, &mut w);
+        stats.newton_iterations += r.iterations;
+        if !r.converged {
+            st = save;
+            stats.rejected += 1;
+            fails_in_row += 1;
+            h *= 0.125;
+            if h < hmin || fails_in_row > 40 {
+                let detail = match r.nonfinite_edge {
+                    Some((k, v)) => format!(
+                        "; edge `{}` is not finite at tension {v:e}",
+                        c.edges[k].name
+                    ),
+                    None => format!("; KCL residual {:.2e} A", r.residual_abs),
+                };
+                return Err(TranError::StepTooSmall {
+                    time: t,
+                    step: h,
+                    detail,
+                });
+            }
+            continue;
+        }
+        fails_in_row = 0;
+        // Local truncation error (Milne device).
+        let (ec, ep) = if order == 2 {
+            let h2 = if hist.len() >= 3 {
+                hist[hist.len() - 2].0 - hist[hist.len() - 3].0
+            } else {
+                h1
+            };
+            let ec = h * h * (h + h1).powi(2) / (2.0 * h + h1);
+            let ep = if hist.len() >= 3 {
+                h * (h + h1) * (h + h1 + h2)
+            } else {
+                3.0 * ec
+            };
+            (ec, ep)
+        } else {
+            (h * h, h * (h + h1.max(h)))
+        };
+        let ratio = ec / (ec + ep);
+        let mut q: f64 = 0.0;
+        for k in 0..n {
+            if cap[k] == 0.0 {
+                continue;
+            }
+            let lte = ratio * (st.x[k] - xpred[k]).abs();
+            let tolk = tol.reltol * st.x[k].abs().max(xn[k].abs()) + tol.vntol;
+            q = q.max(lte / (o.trtol * tolk));
+        }
+        if hist.len() < 2 {
+            // First step: no predictor information yet; accept and grow carefully.
+            q = q.min(0.5);
+        }
+        if q > 1.0 {
+            st = save;
+            stats.rejected += 1;
+            let fac = (0.9 * q.powf(-1.0 / (order as f64 + 1.0))).clamp(0.1, 0.9);
+            h *= fac;
+            if h < hmin {
+                return Err(TranError::StepTooSmall {
+                    time: t,
+                    step: h,
+                    detail: "; the truncation error cannot be met".into(),
+                });
+            }
+            continue;
+        }
+        // Accept.
+        let t_new = t + h;
+        stats.accepted += 1;
+        stats.smallest_step = stats.smallest_step.min(h);
+        stats.largest_step = stats.largest_step.max(h);
+        let mut y_new = vec![0.0; nn];
+        sys.potentials(&st.x, &mut y_new);
+        // Outputs inside (t, t_new].
+        if spec.every_step {
+            times.push(t_new);
+            rows.push(record(&y_new));
+        } else {
+            while next_out < n_out && out_time(next_out) <= t_new * (1.0 + 1e-12) {
+                let to = out_time(next_out).min(spec.tstop);
+                let mut pts: Vec<(f64, &[f64])> = hist
+                    .iter()
+                    .rev()
+                    .take(2)
+                    .map(|(tt, xx)| (*tt, xx.as_slice()))
+                    .collect();
+                pts.insert(0, (t_new, st.x.as_slice()));
+                let mut xo = vec![0.0; n];
+                interpolate(&pts, to, &mut xo);
+                let mut yo = vec![0.0; nn];
+                sys.potentials(&xo, &mut yo);
+                if to >= spec.tstart {
+                    times.push(to);
+                    rows.push(record(&yo));
+                }
+                next_out += 1;
+            }
+        }
+        // Rate, divergence, steady state.
+        let mut rate: f64 = 0.0;
+        for k in 0..n {
+            rate = rate.max((st.x[k] - xn[k]).abs() / h);
+        }
+        last_rate = rate;
+        hist.push((t_new, st.x.clone()));
+        if hist.len() > 3 {
+            hist.remove(0);
+        }
+        t = t_new;
+        let big: Vec<usize> = (0..nn)
+            .filter(|&k| !(y_new[k].abs() <= c.options.divergence))
+            .collect();
+        if !big.is_empty() {
+            let mut big = big;
+            big.sort_by(|a, b| {
+                y_new[*b]
+                    .abs()
+                    .partial_cmp(&y_new[*a].abs())
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            });
+            if !spec.every_step && times.last() != Some(&t) {
+                times.push(t);
+                rows.push(record(&y_new));
+            }
+            stop = Stop::Diverged {
+                time: t,
+                nodes: big,
+            };
+            break;
+        }
+        if let Some(tl) = spec.steady {
+            if rate < tl {
+                slow_steps += 1;
+                if slow_steps >= 3 {
+                    if !spec.every_step && times.last() != Some(&t) {
+                        times.push(t);
+                        rows.push(record(&y_new));
+                    }
+                    stop = Stop::SteadyState { time: t };
+                    break;
+                }
+            } else {
+                slow_steps = 0;
+            }
+        }
+        // Next step size.
+        let fac = if q > 0.0 {
+            0.9 * q.powf(-1.0 / (order as f64 + 1.0))
+        } else {
+            2.0
+        };
+        h = (h * fac.clamp(0.2, 2.0)).min(tmax);
+        if h < hmin {
+            h = hmin;
+        }
+    }
+    stats.factorizations = w.lin.stats.factorizations - f0;
+    let mut yf = vec![0.0; nn];
+    sys.potentials(&st.x, &mut yf);
+    Ok(TranResult {
+        times,
+        rows,
+        final_time: t,
+        charge_final: charge(&yf),
+        final_potentials: yf,
+        final_rate: last_rate,
+        stop,
+        stats,
+        charge_initial,
+    })
+}
+
+/// Lagrange extrapolation of the history to time `t`.
+fn predict(hist: &[(f64, Vec<f64>)], t: f64, out: &mut [f64]) {
+    let pts: Vec<(f64, &[f64])> = hist.iter().map(|(a, b)| (*a, b.as_slice())).collect();
+    interpolate(&pts, t, out);
+}
+
+/// Lagrange interpolation through the given points.
+fn interpolate(pts: &[(f64, &[f64])], t: f64, out: &mut [f64]) {
+    out.iter_mut().for_each(|v| *v = 0.0);
+    for (j, (tj, xj)) in pts.iter().enumerate() {
+        let mut l = 1.0;
+        for (m, (tm, _)) in pts.iter().enumerate() {
+            if m != j {
+                l *= (t - tm) / (tj - tm);
+            }
+        }
+        for (o, x) in out.iter_mut().zip(xj.iter()) {
+            *o += l * x;
+        }
+    }
+}
