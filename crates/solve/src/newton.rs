@@ -116,6 +116,10 @@ pub struct Extra {
     pub rhs: Vec<f64>,
     /// Conductance from every node to ground (gmin stepping).
     pub shunt: f64,
+    /// Rounding floor of the relative KCL test, as a multiple of the two
+    /// terms of the capacitor current (set to ~1e-15/reltol by integrators:
+    /// C·x/h and C·history/h cancel to rounding when h is small).
+    pub floor_ratio: f64,
 }
 
 impl Extra {
@@ -207,9 +211,12 @@ pub struct Report {
 fn add_extra(sys: &System, extra: &Extra, x: &[f64], y: &[f64], r: &mut [f64], scale: &mut [f64]) {
     if !extra.diag.is_empty() {
         for k in 0..sys.nvar {
+            // The capacitor current C(x − history)/(hβ): its size, not that of
+            // its two terms, sets the scale of the relative KCL test.
             let t = extra.diag[k] * x[k] - extra.rhs[k];
             r[k] += t;
-            scale[k] += (extra.diag[k] * x[k]).abs() + extra.rhs[k].abs();
+            scale[k] +=
+                t.abs() + extra.floor_ratio * ((extra.diag[k] * x[k]).abs() + extra.rhs[k].abs());
         }
     }
     if extra.shunt != 0.0 {

@@ -518,6 +518,7 @@ impl Dc {
             diag: vec![0.0; n],
             rhs: vec![0.0; n],
             shunt: 0.0,
+            floor_ratio: 1e-15 / self.tol.reltol,
         };
         let mut last = Report::default();
         for _ in 0..2000 {

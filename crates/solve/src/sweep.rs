@@ -458,6 +458,32 @@ fn arclength(
         let x1 = dc.state.x.clone();
         let new_tau = tangent(dc, Some(&tau))
             .ok_or_else(|| stuck(dc, "the Jacobian is singular on the solution curve"))?;
+        // Step control: the curve must not turn by more than ~15° in one step
+        // and the corrector must stay near its predictor, or the corrector may
+        // have landed on another branch; retry with a shorter step.
+        let turn: f64 = new_tau
+            .0
+            .iter()
+            .zip(&tau.0)
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+            + new_tau.1 * tau.1;
+        let drift: f64 = (x1
+            .iter()
+            .zip(&x0)
+            .zip(&tau.0)
+            .map(|((x, a), t)| (x - a - ds_used * t).powi(2))
+            .sum::<f64>()
+            + (p1 - p0 - ds_used * tau.1).powi(2))
+        .sqrt();
+        if (turn < 0.966 || drift > 0.5 * ds_used) && ds_used > 1e-9 * span {
+            refined += 1;
+            ds = 0.5 * ds_used;
+            dc.state.x.copy_from_slice(&x0);
+            dc.sys.set_param(p, p0);
+            dc.resync();
+            continue;
+        }
         // Fold: the p-component of the tangent changes sign.
         if new_tau.1 * tau.1 < 0.0 {
             let fold = locate_fold(c, dc, spec, ds_used, (&x0, p0, tau.1), (&x1, p1, new_tau.1));
@@ -595,6 +621,22 @@ fn stuck(dc: &Dc, msg: &str) -> DcError {
     DcError::NoConvergence(Box::new(dc.failure(&r, vec![], msg)))
 }
 
+/// Rounds `v` to a few digits below the grid spacing `h`, so that
+/// `0 + 94·0.01` prints as 0.94 (the grid's intent) rather than
+/// 0.9400000000000001.
+fn tidy(v: f64, h: f64) -> f64 {
+    if !(h > 0.0) || !v.is_finite() {
+        return v;
+    }
+    let digits = (3.0 - h.log10().floor()).clamp(0.0, 15.0) as usize;
+    let r: f64 = format!("{v:.digits$}").parse().unwrap_or(v);
+    if (r - v).abs() <= 1e-9 * h {
+        r
+    } else {
+        v
+    }
+}
+
 /// Sample points for a sweep: `points` evenly spaced values from start to
 /// stop, or values `start + k·step` up to stop.
 pub fn grid(
@@ -617,7 +659,7 @@ pub fn grid(
             ));
         }
         let s = if stop >= start { h } else { -h };
-        let mut v: Vec<f64> = (0..n).map(|k| start + k as f64 * s).collect();
+        let mut v: Vec<f64> = (0..n).map(|k| tidy(start + k as f64 * s, h)).collect();
         if (v[n - 1] - stop).abs() > 1e-9 * h {
             v.push(stop);
         } else {

@@ -525,6 +525,17 @@ impl System {
         out
     }
 
+    /// Σ_s I_s·(y(pos) − y(neg)) over current sources: minus the power they
+    /// inject, the source part of the network's Lyapunov function.
+    pub fn source_power(&self, y: &[f64]) -> f64 {
+        let pot = |t: Option<u32>| t.map(|i| y[i as usize]).unwrap_or(0.0);
+        self.isrc_terms
+            .iter()
+            .zip(&self.isrc)
+            .map(|(&(p, q), v)| v * self.source_scale * (pot(p) - pot(q)))
+            .sum()
+    }
+
     /// Edge endpoints' nodes (for messages).
     /// The unknowns from node potentials: each group's root value is the
     /// potential of its first member minus that member's offset. Nodes fixed

@@ -199,6 +199,7 @@ pub fn transient(
         diag: vec![0.0; n],
         rhs: vec![0.0; n],
         shunt: 0.0,
+        floor_ratio: 1e-15 / tol.reltol,
     };
     let mut stop = Stop::Completed;
     let mut slow_steps = 0usize;
@@ -207,12 +208,20 @@ pub fn transient(
     let mut ypred = vec![0.0; nn];
     let mut xpred = vec![0.0; n];
     let f0 = w.lin.stats.factorizations;
+    let mut vbuf = vec![0.0; sys.nedges()];
+    let mut l_old = energy(&sys, &edges, &y, &mut vbuf);
+    let mut l_ref = l_old.abs();
+    let mut bdf1_left = 0usize;
     while t < spec.tstop * (1.0 - 1e-12) {
         if t + h > spec.tstop {
             h = spec.tstop - t;
         }
         // Order: BDF1 for the first step, BDF2 after.
-        let order = if hist.len() >= 2 { 2 } else { 1 };
+        let order = if hist.len() >= 2 && bdf1_left == 0 {
+            2
+        } else {
+            1
+        };
         let (tn, xn) = (hist[hist.len() - 1].0, hist[hist.len() - 1].1.clone());
         let h1 = if hist.len() >= 2 {
             tn - hist[hist.len() - 2].0
@@ -231,7 +240,11 @@ pub fn transient(
             (1.0, 0.0, 1.0)
         };
         // Predictor: polynomial through the history (weights sum to 1).
-        predict(&hist, t + h, &mut xpred);
+        predict(
+            &hist[hist.len().saturating_sub(order + 1)..],
+            t + h,
+            &mut xpred,
+        );
         let xprev = if order == 2 {
             hist[hist.len() - 2].1.clone()
         } else {
@@ -290,7 +303,8 @@ pub fn transient(
             };
             (ec, ep)
         } else {
-            (h * h, h * (h + h1.max(h)))
+            // Backward Euler with a linear predictor.
+            (h * h, h * (h + h1))
         };
         let ratio = ec / (ec + ep);
         let mut q: f64 = 0.0;
@@ -320,13 +334,29 @@ pub fn transient(
             }
             continue;
         }
+        // Energy: L = Σ_k G_k(v_k) − (power of current sources) is a
+        // Lyapunov function of every single-integrator network
+        // (C·ẏ = −∇L), and a backward-Euler step never increases it. BDF2 can
+        // (spurious oscillation around finite-time consensus, where ψ is not
+        // Lipschitz); such a step is redone with backward Euler.
+        let mut y_new = vec![0.0; nn];
+        sys.potentials(&st.x, &mut y_new);
+        let l_new = energy(&sys, &edges, &y_new, &mut vbuf);
+        let allow = 1e-9 * (l_old.abs() + l_new.abs()) + 1e-13 * l_ref;
+        if order == 2 && l_new > l_old + allow {
+            st = save;
+            stats.rejected += 1;
+            bdf1_left = 3;
+            continue;
+        }
+        bdf1_left = bdf1_left.saturating_sub(1);
+        l_old = l_new;
+        l_ref = l_ref.max(l_new.abs());
         // Accept.
         let t_new = t + h;
         stats.accepted += 1;
         stats.smallest_step = stats.smallest_step.min(h);
         stats.largest_step = stats.largest_step.max(h);
-        let mut y_new = vec![0.0; nn];
-        sys.potentials(&st.x, &mut y_new);
         // Outputs inside (t, t_new].
         if spec.every_step {
             times.push(t_new);
@@ -337,7 +367,7 @@ pub fn transient(
                 let mut pts: Vec<(f64, &[f64])> = hist
                     .iter()
                     .rev()
-                    .take(2)
+                    .take(order)
                     .map(|(tt, xx)| (*tt, xx.as_slice()))
                     .collect();
                 pts.insert(0, (t_new, st.x.as_slice()));
@@ -424,6 +454,17 @@ pub fn transient(
         stats,
         charge_initial,
     })
+}
+
+/// The network's Lyapunov function at potentials y.
+fn energy(sys: &System, edges: &Edges, y: &[f64], v: &mut [f64]) -> f64 {
+    sys.tensions(y, v);
+    let g: f64 = v
+        .iter()
+        .zip(&edges.funcs)
+        .map(|(vk, f)| f.cocontent(*vk))
+        .sum();
+    g + sys.source_power(y)
 }
 
 /// Lagrange extrapolation of the history to time `t`.
