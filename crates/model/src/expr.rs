@@ -10,7 +10,7 @@
 //! number, division by zero), the result here is not finite and the solver
 //! reports the edge and tension instead of continuing.
 
-use sncircuit_netlist::ast::{BinOp, SExpr, SExprKind, UnOp};
+use sncircuit_netlist::ast::{BinOp, Name, SExpr, SExprKind, UnOp};
 use sncircuit_netlist::{Diagnostic, Span};
 use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
@@ -494,8 +494,13 @@ pub struct Compiler<'a> {
     pub params: &'a HashMap<String, f64>,
     pub funcs: &'a Funcs,
     pub scope: Option<&'a ProbeScope>,
-    /// Function-argument bindings while inlining a `.func`.
-    bindings: Vec<HashMap<String, (CExpr, Dep)>>,
+    /// Function-argument bindings while inlining a `.func`: the compiled
+    /// argument, its dependence, tree height and node count.
+    bindings: Vec<HashMap<String, (CExpr, Dep, usize, usize)>>,
+    /// Heights of the sub-expressions compiled so far (see `compile`).
+    heights: Vec<usize>,
+    /// Nodes compiled so far, argument copies included.
+    size: usize,
     stack: Vec<String>,
     /// Names (parameters, functions) and nodes whose definition already
     /// failed with an error: uses of them are reported as [`codes::FOLLOW_ON`].
@@ -516,11 +521,69 @@ pub mod codes {
     /// function, model or node whose definition failed). `elaborate` drops
     /// these from its diagnostics.
     pub const FOLLOW_ON: &str = "E0299";
+    pub const TOO_COMPLEX: &str = "E0225";
+}
+
+/// Maximum height of a compiled expression: evaluation, folding and
+/// dropping recurse on it. Above the parser's limit, so that only `.func`
+/// inlining can reach it.
+pub const MAX_HEIGHT: usize = 800;
+/// Maximum number of nodes of a compiled expression after `.func` calls are
+/// inlined (each call copies its body and every use of an argument copies
+/// the argument, so nested calls can grow exponentially).
+pub const MAX_SIZE: usize = 200_000;
+
+#[cold]
+#[inline(never)]
+fn too_complex(span: Span) -> Diagnostic {
+    Diagnostic::error(
+        codes::TOO_COMPLEX,
+        format!(
+            "expression too large after expanding `.func` calls \
+             (more than {MAX_SIZE} operations or nested deeper than {MAX_HEIGHT})"
+        ),
+    )
+    .at(span)
+    .label("expands to too large an expression")
+    .help("simplify the expression or its functions; every use of a .func argument copies it")
 }
 
 /// An error that only repeats an earlier one (dropped by `elaborate`).
 pub fn follow_on(span: Span) -> Diagnostic {
     Diagnostic::error(codes::FOLLOW_ON, "follows from an earlier error").at(span)
+}
+
+/// The dependence of `a op b` when it stays affine in the node potentials
+/// (sums, differences, products with constants).
+#[inline(never)]
+fn affine(op: BinOp, ca: &CExpr, cb: &CExpr, da: Dep, db: Dep) -> Option<Dep> {
+    match (op, da, db) {
+        (_, Dep::Const, Dep::Const) => Some(Dep::Const),
+        (BinOp::Add, Dep::Affine(x1, y1), Dep::Affine(x2, y2)) => {
+            Some(Dep::Affine(x1 + x2, y1 + y2))
+        }
+        (BinOp::Sub, Dep::Affine(x1, y1), Dep::Affine(x2, y2)) => {
+            Some(Dep::Affine(x1 - x2, y1 - y2))
+        }
+        (BinOp::Add | BinOp::Sub, Dep::Affine(x, y), Dep::Const) => Some(Dep::Affine(x, y)),
+        (BinOp::Add, Dep::Const, Dep::Affine(x, y)) => Some(Dep::Affine(x, y)),
+        (BinOp::Sub, Dep::Const, Dep::Affine(x, y)) => Some(Dep::Affine(-x, -y)),
+        (BinOp::Mul | BinOp::Div, Dep::Affine(x, y), Dep::Const) => {
+            let k = cb.clone().fold();
+            match k {
+                CExpr::Const(k) => {
+                    let k = if op == BinOp::Mul { k } else { 1.0 / k };
+                    Some(Dep::Affine(x * k, y * k))
+                }
+                _ => None,
+            }
+        }
+        (BinOp::Mul, Dep::Const, Dep::Affine(x, y)) => match ca.clone().fold() {
+            CExpr::Const(k) => Some(Dep::Affine(x * k, y * k)),
+            _ => None,
+        },
+        _ => None,
+    }
 }
 
 impl<'a> Compiler<'a> {
@@ -534,6 +597,8 @@ impl<'a> Compiler<'a> {
             funcs,
             scope,
             bindings: Vec::new(),
+            heights: Vec::new(),
+            size: 0,
             stack: Vec::new(),
             failed: None,
         }
@@ -626,150 +691,189 @@ impl<'a> Compiler<'a> {
         Ok(out)
     }
 
+    /// Compiles one node, keeping track of the height and size of the result
+    /// so that `.func` inlining cannot build a tree too deep to evaluate or too
+    /// large to hold. The height of every compiled sub-expression is pushed on
+    /// `heights`; a node's height is one more than the largest pushed while it
+    /// was compiled (a conservative bound).
     fn compile(&mut self, e: &SExpr) -> Result<(CExpr, Dep), Diagnostic> {
+        let mark = self.heights.len();
+        self.size += 1;
+        let r = if self.size > MAX_SIZE {
+            Err(too_complex(e.span))
+        } else {
+            self.compile_node(e)
+        };
+        let h = 1 + self.heights.drain(mark..).max().unwrap_or(0);
+        self.heights.push(h);
+        if r.is_ok() && (h > MAX_HEIGHT || self.size > MAX_SIZE) {
+            return Err(too_complex(e.span));
+        }
+        r
+    }
+
+    fn compile_node(&mut self, e: &SExpr) -> Result<(CExpr, Dep), Diagnostic> {
         match &e.kind {
             SExprKind::Num(v) => Ok((CExpr::Const(*v), Dep::Const)),
-            SExprKind::Ident(name) => {
-                if let Some((c, d)) = self.bindings.last().and_then(|b| b.get(name)) {
-                    return Ok((c.clone(), *d));
-                }
-                if let Some(v) = self.params.get(name) {
-                    return Ok((CExpr::Const(*v), Dep::Const));
-                }
-                match name.as_str() {
-                    "pi" => return Ok((CExpr::Const(std::f64::consts::PI), Dep::Const)),
-                    "e" => return Ok((CExpr::Const(std::f64::consts::E), Dep::Const)),
-                    _ => {}
-                }
-                if self.failed_name(name) {
-                    return Err(follow_on(e.span));
-                }
-                let names: Vec<&str> = self.params.keys().map(String::as_str).collect();
-                let mut d = Diagnostic::error(codes::UNKNOWN_PARAM, format!("unknown parameter `{name}`"))
-                    .at(e.span)
-                    .label("not defined");
-                d = match sncircuit_netlist::suggest(name, &names) {
-                    Some(s) => d.help(format!("did you mean `{s}`?")),
-                    None => d.help(format!("define it with .param {name}=value")),
-                };
-                Err(d)
-            }
-            SExprKind::Voltage { pos, neg } => {
-                let Some(scope) = self.scope else {
-                    return Err(Diagnostic::error(codes::NOT_CONSTANT, "a voltage cannot be used here")
-                        .at(e.span)
-                        .label("V(...) outside a B-source")
-                        .help("only B-source current expressions may use V(...); parameters and values are constants"));
-                };
-                let coef = |t: &str, nspan: Span| -> Result<(f64, f64), Diagnostic> {
-                    if t == "0" || t == "gnd" {
-                        return Ok((0.0, 0.0));
-                    }
-                    if scope.pos.as_deref() == Some(t) {
-                        return Ok((1.0, 0.0));
-                    }
-                    if scope.neg.as_deref() == Some(t) {
-                        return Ok((0.0, 1.0));
-                    }
-                    if self.failed_node(t) {
-                        return Err(follow_on(nspan));
-                    }
-                    if scope.known_nodes.contains(t) {
-                        Err(Diagnostic::error(
-                            codes::OTHER_VOLTAGE,
-                            format!(
-                                "B-source edge `{}` must depend only on its own branch voltage V({},{})",
-                                scope.element,
-                                scope.pos.as_deref().unwrap_or("0"),
-                                scope.neg.as_deref().unwrap_or("0")
-                            ),
-                        )
-                        .at(nspan)
-                        .label(format!("`{t}` is not a terminal of {}", scope.element))
-                        .help("an edge's current may depend only on the voltage across it"))
-                    } else {
-                        let names: Vec<&str> = scope.known_nodes.iter().map(String::as_str).collect();
-                        let d = Diagnostic::error(codes::UNKNOWN_NODE, format!("unknown node `{t}`"))
-                            .at(nspan)
-                            .label("no element connects to this node");
-                        Err(match sncircuit_netlist::suggest(t, &names) {
-                            Some(s) => d.help(format!("did you mean `{s}`?")),
-                            None => d.help("check the node name"),
-                        })
-                    }
-                };
-                let (a1, b1) = coef(&pos.text, pos.span)?;
-                let (a2, b2) = match neg {
-                    Some(n) => coef(&n.text, n.span)?,
-                    None => (0.0, 0.0),
-                };
-                let (ca, cb) = (a1 - a2, b1 - b2);
-                // Substitution: (y_pos, y_neg) = (v, 0), or (0, −v) when pos is ground.
-                let k = if scope.pos.is_none() { -cb } else { ca };
-                let c = if k == 0.0 {
-                    CExpr::Const(0.0)
-                } else if k == 1.0 {
-                    CExpr::Var
-                } else {
-                    CExpr::Bin(BinOp::Mul, Box::new(CExpr::Const(k)), Box::new(CExpr::Var))
-                };
-                let dep = if ca == 0.0 && cb == 0.0 { Dep::Const } else { Dep::Affine(ca, cb) };
-                Ok((c, dep))
-            }
-            SExprKind::Current(dev) => Err(Diagnostic::error(codes::CURRENT_PROBE, format!("current probe I({dev}) is not allowed"))
-                .at(e.span)
-                .label("current-controlled")
-                .help("edges are voltage-controlled: write the current as a function of the branch voltage")),
-            SExprKind::Unary(op, a) => {
-                let (c, d) = self.compile(a)?;
-                let dep = match (op, d) {
-                    (UnOp::Not, Dep::Affine(..)) => self.nonlinear(&[(d, a.span)])?,
-                    (UnOp::Neg, Dep::Affine(x, y)) => Dep::Affine(-x, -y),
-                    (_, d) => d,
-                };
-                Ok((CExpr::Un(*op, Box::new(c)), dep))
-            }
-            SExprKind::Binary(op, a, b) => {
-                let (ca, da) = self.compile(a)?;
-                let (cb, db) = self.compile(b)?;
-                let linear = match (op, da, db) {
-                    (_, Dep::Const, Dep::Const) => Some(Dep::Const),
-                    (BinOp::Add, Dep::Affine(x1, y1), Dep::Affine(x2, y2)) => Some(Dep::Affine(x1 + x2, y1 + y2)),
-                    (BinOp::Sub, Dep::Affine(x1, y1), Dep::Affine(x2, y2)) => Some(Dep::Affine(x1 - x2, y1 - y2)),
-                    (BinOp::Add | BinOp::Sub, Dep::Affine(x, y), Dep::Const) => Some(Dep::Affine(x, y)),
-                    (BinOp::Add, Dep::Const, Dep::Affine(x, y)) => Some(Dep::Affine(x, y)),
-                    (BinOp::Sub, Dep::Const, Dep::Affine(x, y)) => Some(Dep::Affine(-x, -y)),
-                    (BinOp::Mul | BinOp::Div, Dep::Affine(x, y), Dep::Const) => {
-                        let k = cb.clone().fold();
-                        match k {
-                            CExpr::Const(k) => {
-                                let k = if *op == BinOp::Mul { k } else { 1.0 / k };
-                                Some(Dep::Affine(x * k, y * k))
-                            }
-                            _ => None,
-                        }
-                    }
-                    (BinOp::Mul, Dep::Const, Dep::Affine(x, y)) => match ca.clone().fold() {
-                        CExpr::Const(k) => Some(Dep::Affine(x * k, y * k)),
-                        _ => None,
-                    },
-                    _ => None,
-                };
-                let dep = match linear {
-                    Some(d) => d,
-                    None => self.nonlinear(&[(da, a.span), (db, b.span)])?,
-                };
-                Ok((CExpr::Bin(*op, Box::new(ca), Box::new(cb)), dep))
-            }
-            SExprKind::Ternary(c, a, b) => {
-                let (cc, dc) = self.compile(c)?;
-                let (ca, da) = self.compile(a)?;
-                let (cb, db) = self.compile(b)?;
-                let dep = self.nonlinear(&[(dc, c.span), (da, a.span), (db, b.span)])?;
-                Ok((CExpr::Tern(Box::new(cc), Box::new(ca), Box::new(cb)), dep))
-            }
+            SExprKind::Ident(name) => self.ident(e, name),
+            SExprKind::Voltage { pos, neg } => self.voltage(e, pos, neg.as_ref()),
+            SExprKind::Current(dev) => Err(self.current_probe(e, dev)),
+            SExprKind::Unary(op, a) => self.unary(*op, a),
+            SExprKind::Binary(op, a, b) => self.binary(*op, a, b),
+            SExprKind::Ternary(c, a, b) => self.ternary(c, a, b),
             SExprKind::Call(name, args) => self.call(e, name, args),
         }
+    }
+
+    // One function per node kind, so that the recursion only pays for the
+    // stack frame of the kind at hand (unoptimised builds give a function
+    // one slot per local of every match arm).
+    #[inline(never)]
+    fn unary(&mut self, op: UnOp, a: &SExpr) -> Result<(CExpr, Dep), Diagnostic> {
+        let (c, d) = self.compile(a)?;
+        let dep = match (op, d) {
+            (UnOp::Not, Dep::Affine(..)) => self.nonlinear(&[(d, a.span)])?,
+            (UnOp::Neg, Dep::Affine(x, y)) => Dep::Affine(-x, -y),
+            (_, d) => d,
+        };
+        Ok((CExpr::Un(op, Box::new(c)), dep))
+    }
+
+    #[inline(never)]
+    fn binary(&mut self, op: BinOp, a: &SExpr, b: &SExpr) -> Result<(CExpr, Dep), Diagnostic> {
+        let (ca, da) = self.compile(a)?;
+        let (cb, db) = self.compile(b)?;
+        let dep = match affine(op, &ca, &cb, da, db) {
+            Some(d) => d,
+            None => self.nonlinear(&[(da, a.span), (db, b.span)])?,
+        };
+        Ok((CExpr::Bin(op, Box::new(ca), Box::new(cb)), dep))
+    }
+
+    #[inline(never)]
+    fn ternary(&mut self, c: &SExpr, a: &SExpr, b: &SExpr) -> Result<(CExpr, Dep), Diagnostic> {
+        let (cc, dc) = self.compile(c)?;
+        let (ca, da) = self.compile(a)?;
+        let (cb, db) = self.compile(b)?;
+        let dep = self.nonlinear(&[(dc, c.span), (da, a.span), (db, b.span)])?;
+        Ok((CExpr::Tern(Box::new(cc), Box::new(ca), Box::new(cb)), dep))
+    }
+
+    /// A parameter, function argument or constant.
+    #[inline(never)]
+    fn ident(&mut self, e: &SExpr, name: &str) -> Result<(CExpr, Dep), Diagnostic> {
+        if let Some((c, d, h, n)) = self.bindings.last().and_then(|b| b.get(name)) {
+            // A copy of the argument: count its nodes and height.
+            let (c, d, h, n) = (c.clone(), *d, *h, *n);
+            self.size += n;
+            self.heights.push(h.saturating_sub(1));
+            return Ok((c, d));
+        }
+        if let Some(v) = self.params.get(name) {
+            return Ok((CExpr::Const(*v), Dep::Const));
+        }
+        match name {
+            "pi" => return Ok((CExpr::Const(std::f64::consts::PI), Dep::Const)),
+            "e" => return Ok((CExpr::Const(std::f64::consts::E), Dep::Const)),
+            _ => {}
+        }
+        if self.failed_name(name) {
+            return Err(follow_on(e.span));
+        }
+        let names: Vec<&str> = self.params.keys().map(String::as_str).collect();
+        let mut d = Diagnostic::error(codes::UNKNOWN_PARAM, format!("unknown parameter `{name}`"))
+            .at(e.span)
+            .label("not defined");
+        d = match sncircuit_netlist::suggest(name, &names) {
+            Some(s) => d.help(format!("did you mean `{s}`?")),
+            None => d.help(format!("define it with .param {name}=value")),
+        };
+        Err(d)
+    }
+
+    /// `V(pos)` or `V(pos,neg)` in terms of the branch voltage.
+    #[inline(never)]
+    fn voltage(
+        &mut self,
+        e: &SExpr,
+        pos: &Name,
+        neg: Option<&Name>,
+    ) -> Result<(CExpr, Dep), Diagnostic> {
+        let Some(scope) = self.scope else {
+            return Err(Diagnostic::error(codes::NOT_CONSTANT, "a voltage cannot be used here")
+                .at(e.span)
+                .label("V(...) outside a B-source")
+                .help("only B-source current expressions may use V(...); parameters and values are constants"));
+        };
+        let coef = |t: &str, nspan: Span| -> Result<(f64, f64), Diagnostic> {
+            if t == "0" || t == "gnd" {
+                return Ok((0.0, 0.0));
+            }
+            if scope.pos.as_deref() == Some(t) {
+                return Ok((1.0, 0.0));
+            }
+            if scope.neg.as_deref() == Some(t) {
+                return Ok((0.0, 1.0));
+            }
+            if self.failed_node(t) {
+                return Err(follow_on(nspan));
+            }
+            if scope.known_nodes.contains(t) {
+                Err(Diagnostic::error(
+                    codes::OTHER_VOLTAGE,
+                    format!(
+                        "B-source edge `{}` must depend only on its own branch voltage V({},{})",
+                        scope.element,
+                        scope.pos.as_deref().unwrap_or("0"),
+                        scope.neg.as_deref().unwrap_or("0")
+                    ),
+                )
+                .at(nspan)
+                .label(format!("`{t}` is not a terminal of {}", scope.element))
+                .help("an edge's current may depend only on the voltage across it"))
+            } else {
+                let names: Vec<&str> = scope.known_nodes.iter().map(String::as_str).collect();
+                let d = Diagnostic::error(codes::UNKNOWN_NODE, format!("unknown node `{t}`"))
+                    .at(nspan)
+                    .label("no element connects to this node");
+                Err(match sncircuit_netlist::suggest(t, &names) {
+                    Some(s) => d.help(format!("did you mean `{s}`?")),
+                    None => d.help("check the node name"),
+                })
+            }
+        };
+        let (a1, b1) = coef(&pos.text, pos.span)?;
+        let (a2, b2) = match neg {
+            Some(n) => coef(&n.text, n.span)?,
+            None => (0.0, 0.0),
+        };
+        let (ca, cb) = (a1 - a2, b1 - b2);
+        // Substitution: (y_pos, y_neg) = (v, 0), or (0, −v) when pos is ground.
+        let k = if scope.pos.is_none() { -cb } else { ca };
+        let c = if k == 0.0 {
+            CExpr::Const(0.0)
+        } else if k == 1.0 {
+            CExpr::Var
+        } else {
+            CExpr::Bin(BinOp::Mul, Box::new(CExpr::Const(k)), Box::new(CExpr::Var))
+        };
+        let dep = if ca == 0.0 && cb == 0.0 {
+            Dep::Const
+        } else {
+            Dep::Affine(ca, cb)
+        };
+        Ok((c, dep))
+    }
+
+    #[inline(never)]
+    fn current_probe(&self, e: &SExpr, dev: &str) -> Diagnostic {
+        Diagnostic::error(
+            codes::CURRENT_PROBE,
+            format!("current probe I({dev}) is not allowed"),
+        )
+        .at(e.span)
+        .label("current-controlled")
+        .help("edges are voltage-controlled: write the current as a function of the branch voltage")
     }
 
     fn call(&mut self, e: &SExpr, name: &str, args: &[SExpr]) -> Result<(CExpr, Dep), Diagnostic> {
@@ -788,18 +892,23 @@ impl<'a> Compiler<'a> {
                 .help(format!("call it as {name}({})", params.join(", "))));
             }
             if self.stack.iter().any(|s| s == name) || self.stack.len() > 64 {
-                return Err(Diagnostic::error(
-                    codes::RECURSION,
-                    format!("function `{name}` calls itself"),
-                )
-                .at(e.span)
-                .label("recursive call")
-                .note(format!("call chain: {} -> {name}", self.stack.join(" -> ")))
-                .help(".func definitions may not be recursive"));
+                let msg = if self.stack.iter().any(|s| s == name) {
+                    format!("function `{name}` calls itself")
+                } else {
+                    format!("`.func` calls nested deeper than 64 (calling `{name}`)")
+                };
+                return Err(Diagnostic::error(codes::RECURSION, msg)
+                    .at(e.span)
+                    .label("recursive call")
+                    .note(format!("call chain: {} -> {name}", self.stack.join(" -> ")))
+                    .help(".func definitions may not be recursive"));
             }
             let mut bind = HashMap::new();
             for (p, a) in params.iter().zip(args) {
-                bind.insert(p.clone(), self.compile(a)?);
+                let size0 = self.size;
+                let (c, d) = self.compile(a)?;
+                let h = self.heights.last().copied().unwrap_or(1);
+                bind.insert(p.clone(), (c, d, h, self.size - size0));
             }
             self.bindings.push(bind);
             self.stack.push(name.to_string());
@@ -926,10 +1035,14 @@ pub fn recognise(e: &CExpr) -> Option<Recognised> {
             _ => None,
         }
     }
+    // A scale that overflows (V(a)*1e308*10) is left to the expression,
+    // which evaluates it as written (0 at v = 0, not inf·0).
     if let Some(k) = scale_of_var(e) {
-        return Some(Recognised::Linear(k));
+        return k.is_finite().then_some(Recognised::Linear(k));
     }
-    power_of(e).map(|(w, a)| Recognised::Power(w, a))
+    power_of(e)
+        .filter(|(w, a)| w.is_finite() && a.is_finite())
+        .map(|(w, a)| Recognised::Power(w, a))
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -24,6 +24,8 @@ pub struct Expr {
     pub kind: ExprKind,
     pub lo: usize,
     pub hi: usize,
+    /// Height of the tree (1 for a leaf).
+    pub depth: usize,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -104,6 +106,11 @@ pub struct ExprError {
 /// calls). Deeper input is rejected instead of overflowing the stack.
 pub const MAX_DEPTH: usize = 200;
 
+/// Maximum height of an expression tree. Operator chains such as
+/// `1+1+…+1` are parsed by a loop but make a tree as deep as they are long,
+/// and every later pass (elaboration, evaluation, dropping) recurses on it.
+pub const MAX_TREE_DEPTH: usize = 500;
+
 struct P<'a> {
     full: &'a str,
     base: usize,
@@ -169,11 +176,33 @@ impl<'a> P<'a> {
     }
 
     fn node(&self, kind: ExprKind, start: &str, end: &str) -> Expr {
+        let depth = 1 + match &kind {
+            ExprKind::Unary(_, a) => a.depth,
+            ExprKind::Binary(_, a, b) => a.depth.max(b.depth),
+            ExprKind::Ternary(a, b, c) => a.depth.max(b.depth).max(c.depth),
+            ExprKind::Call(_, args) => args.iter().map(|a| a.depth).max().unwrap_or(0),
+            _ => 0,
+        };
         Expr {
             kind,
             lo: self.off(start),
             hi: self.off(end),
+            depth,
         }
+    }
+
+    /// Rejects a tree that an operator chain made too deep.
+    fn check_tree(&self, e: &Expr, at: &str) -> Result<(), ExprError> {
+        if e.depth > MAX_TREE_DEPTH {
+            let lo = self.off(at);
+            return Err(ExprError {
+                lo,
+                hi: lo + at.chars().next().map_or(1, char::len_utf8),
+                msg: format!("expression nested deeper than {MAX_TREE_DEPTH} levels"),
+                help: Some("split a long chain of operators with .param or .func".into()),
+            });
+        }
+        Ok(())
     }
 
     fn ternary(&mut self, i: &'a str) -> R<'a, Expr> {
@@ -254,6 +283,7 @@ impl<'a> P<'a> {
                 start,
                 rest,
             );
+            self.check_tree(&lhs, j)?;
             i = rest;
         }
         Ok((i, lhs))
@@ -297,6 +327,7 @@ impl<'a> P<'a> {
                 start,
                 rest,
             );
+            self.check_tree(&lhs, j)?;
             i = rest;
         }
         Ok((i, lhs))

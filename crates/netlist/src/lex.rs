@@ -28,7 +28,18 @@ pub struct Card {
 impl Card {
     /// File span of card-text offsets `lo..hi`.
     pub fn span(&self, lo: usize, hi: usize) -> Span {
-        Span::new(self.file, self.map(lo, false), self.map(hi.max(lo), true))
+        // Widen to whole characters: callers often mark "one byte" at an
+        // offset that may start a multi-byte character.
+        let t = &self.text;
+        let mut lo = lo.min(t.len());
+        while !t.is_char_boundary(lo) {
+            lo -= 1;
+        }
+        let mut hi = hi.max(lo).min(t.len());
+        while !t.is_char_boundary(hi) {
+            hi += 1;
+        }
+        Span::new(self.file, self.map(lo, false), self.map(hi, true))
     }
 
     /// Span of the whole card.
@@ -39,14 +50,11 @@ impl Card {
     fn map(&self, off: usize, is_end: bool) -> usize {
         // Last segment starting at or before `off` (for an end offset, strictly before
         // when it sits exactly on a segment start, so a span never runs into the next line).
-        let mut best = self.segs[0];
-        for s in &self.segs {
-            if s.log < off || (!is_end && s.log == off) {
-                best = *s;
-            } else {
-                break;
-            }
-        }
+        // Segments are sorted by `log`: binary search keeps long cards linear.
+        let k = self
+            .segs
+            .partition_point(|s| s.log < off || (!is_end && s.log == off));
+        let best = self.segs[k.saturating_sub(1)];
         best.file + (off.saturating_sub(best.log)).min(best.len)
     }
 }

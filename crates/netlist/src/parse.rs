@@ -430,8 +430,10 @@ impl Parser {
                     }
                     let before = rest[..i].trim_end();
                     let start = before
-                        .rfind(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
-                        .map_or(0, |k| k + 1);
+                        .char_indices()
+                        .rev()
+                        .find(|(_, c)| !(c.is_ascii_alphanumeric() || *c == '_'))
+                        .map_or(0, |(k, c)| k + c.len_utf8());
                     let w = &before[start..];
                     if is_name(w) {
                         self.broken.names.push(w.to_ascii_lowercase());

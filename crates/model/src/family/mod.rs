@@ -313,6 +313,7 @@ pub fn integrate(f: &dyn Fn(f64) -> f64, a: f64, b: f64, rel: f64) -> f64 {
         }
         (k * h, (k - g).abs() * h.abs())
     }
+    #[allow(clippy::too_many_arguments)]
     fn rec(
         f: &dyn Fn(f64) -> f64,
         a: f64,
@@ -321,18 +322,30 @@ pub fn integrate(f: &dyn Fn(f64) -> f64, a: f64, b: f64, rel: f64) -> f64 {
         err: f64,
         tol: f64,
         depth: u32,
+        budget: &mut u32,
     ) -> f64 {
-        if err <= tol || depth == 0 || (b - a).abs() <= 1e-14 * (a.abs() + b.abs()) {
+        // `!(err > tol)` also stops on a NaN error estimate (an integrand that
+        // overflows), which would otherwise subdivide 2^depth times.
+        if !(err > tol)
+            || depth == 0
+            || *budget == 0
+            || (b - a).abs() <= 1e-14 * (a.abs() + b.abs())
+        {
             return whole;
         }
+        *budget -= 1;
         let m = 0.5 * (a + b);
         let (l, el) = gk(f, a, m);
         let (r, er) = gk(f, m, b);
-        rec(f, a, m, l, el, 0.5 * tol, depth - 1) + rec(f, m, b, r, er, 0.5 * tol, depth - 1)
+        rec(f, a, m, l, el, 0.5 * tol, depth - 1, budget)
+            + rec(f, m, b, r, er, 0.5 * tol, depth - 1, budget)
     }
     let (whole, err) = gk(f, a, b);
     let tol = (rel * whole.abs()).max(1e-300);
-    rec(f, a, b, whole, err, tol, 40)
+    // At most this many subdivisions: smooth and piecewise-smooth integrands
+    // need far fewer; a noisy one (floor(1e9·v)) would otherwise take 2^40.
+    let mut budget = 20_000;
+    rec(f, a, b, whole, err, tol, 40, &mut budget)
 }
 
 /// Solves ψ(v) = i for a monotone increasing ψ by bracketing and safeguarded
