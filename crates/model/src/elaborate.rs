@@ -1071,6 +1071,19 @@ impl<'a> Elab<'a> {
             return Ok(());
         };
         let v = self.constant(vexpr, &format!("option `{name}`"))?;
+        let d = Options::default();
+        let default = match name {
+            "reltol" => d.reltol.to_string(),
+            "abstol" => d.abstol.to_string(),
+            "vntol" => d.vntol.to_string(),
+            "chgtol" => d.chgtol.to_string(),
+            "cluster_tol" => d.cluster_tol.to_string(),
+            "gmin" => d.gmin.to_string(),
+            "itl1" => d.itl1.to_string(),
+            "itl4" => d.itl4.to_string(),
+            "trtol" => d.trtol.to_string(),
+            _ => d.divergence.to_string(),
+        };
         let bad = |what: &str| {
             Diagnostic::error(
                 codes::BAD_OPTION,
@@ -1078,6 +1091,9 @@ impl<'a> Elab<'a> {
             )
             .at(vexpr.span)
             .label("out of range")
+            .help(format!(
+                "give a value {what}, or leave it out for the default {default}"
+            ))
         };
         let opts = &mut self.circuit.options;
         match name {
@@ -1105,7 +1121,7 @@ impl<'a> Elab<'a> {
                 opts.gmin = v
             }
             "itl1" | "itl4" => {
-                if !(v >= 1.0 && v <= 1e6) {
+                if !(1.0..=1e6).contains(&v) {
                     return Err(bad("an iteration count between 1 and 10⁶"));
                 }
                 if name == "itl1" {

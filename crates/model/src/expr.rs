@@ -548,6 +548,19 @@ fn too_complex(span: Span) -> Diagnostic {
     .help("simplify the expression or its functions; every use of a .func argument copies it")
 }
 
+/// Notes that an error arose inside a `.func` call, one note for the whole
+/// chain of nested calls (outermost first).
+fn expansion_note(mut d: Diagnostic, name: &str) -> Diagnostic {
+    const ONE: &str = "while expanding a call of function ";
+    const MANY: &str = "while expanding nested calls of functions ";
+    match d.notes.last_mut() {
+        Some(n) if n.starts_with(ONE) => *n = format!("{MANY}`{name}` -> {}", &n[ONE.len()..]),
+        Some(n) if n.starts_with(MANY) => *n = format!("{MANY}`{name}` -> {}", &n[MANY.len()..]),
+        _ => d.notes.push(format!("{ONE}`{name}`")),
+    }
+    d
+}
+
 /// An error that only repeats an earlier one (dropped by `elaborate`).
 pub fn follow_on(span: Span) -> Diagnostic {
     Diagnostic::error(codes::FOLLOW_ON, "follows from an earlier error").at(span)
@@ -916,7 +929,7 @@ impl<'a> Compiler<'a> {
             let r = self.compile(&body);
             self.stack.pop();
             self.bindings.pop();
-            return r.map_err(|d| d.note(format!("while expanding a call of function `{name}`")));
+            return r.map_err(|d| expansion_note(d, name));
         }
         if name == "pwl" {
             if args.len() < 3 || args.len() % 2 == 0 {
@@ -1003,6 +1016,14 @@ pub fn recognise(e: &CExpr) -> Option<Recognised> {
             },
             CExpr::Bin(BinOp::Div, a, b) => match &**b {
                 CExpr::Const(k) => scale_of_var(a).map(|s| s / k),
+                _ => None,
+            },
+            // V(a)-V(b) in B1 a b compiles to v - 0 (V(b) is 0 in branch terms).
+            CExpr::Bin(op @ (BinOp::Add | BinOp::Sub), a, b) => match (&**a, &**b) {
+                (x, CExpr::Const(z)) if *z == 0.0 => scale_of_var(x),
+                (CExpr::Const(z), x) if *z == 0.0 => {
+                    scale_of_var(x).map(|s| if *op == BinOp::Sub { -s } else { s })
+                }
                 _ => None,
             },
             _ => None,

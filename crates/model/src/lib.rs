@@ -16,6 +16,14 @@
 //! assert_eq!(c.edges[0].func.eval(1.0), 3.0);
 //! ```
 
+// `Diagnostic` (about 160 bytes) is the error type of every check by design;
+// errors are rare and reported once, so boxing it would buy nothing.
+#![allow(clippy::result_large_err)]
+// `!(x > 0.0)` is deliberate throughout: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// `usize::is_multiple_of` is newer than the workspace's rust-version (1.85).
+#![allow(clippy::manual_is_multiple_of)]
+
 pub mod circuit;
 pub mod elaborate;
 pub mod export;

@@ -307,3 +307,14 @@ case!(
     "E0101",
     "t\n.model f power(w={1 alpha=0.5)\nR1 a 0 f\nR2 a 0 f w=2\n"
 );
+
+case!(
+    func_expansion_too_large,
+    "E0225",
+    "t\n.func d0(x) {x+x}\n.func d1(x) {d0(x)*d0(x)}\n.func d2(x) {d1(x)*d1(x)}\n.func d3(x) {d2(x)*d2(x)}\n.func d4(x) {d3(x)*d3(x)}\n.func d5(x) {d4(x)*d4(x)}\n.func d6(x) {d5(x)*d5(x)}\n.func d7(x) {d6(x)*d6(x)}\n.func d8(x) {d7(x)*d7(x)}\n.func d9(x) {d8(x)*d8(x)}\n.func d10(x) {d9(x)*d9(x)}\n.func d11(x) {d10(x)*d10(x)}\n.func d12(x) {d11(x)*d11(x)}\n.func d13(x) {d12(x)*d12(x)}\n.func d14(x) {d13(x)*d13(x)}\n.func d15(x) {d14(x)*d14(x)}\n.func d16(x) {d15(x)*d15(x)}\n.func d17(x) {d16(x)*d16(x)}\nR1 a 0 1k\nB1 a 0 I={d17(V(a))}\n"
+);
+case!(
+    param_definitions_not_separated,
+    "E0102",
+    "t\n.param a=(1)b=2\nR1 n 0 1k\n"
+);

@@ -135,10 +135,7 @@ impl Diagnostic {
             self.code,
             self.message
         );
-        if b.finish()
-            .write(ariadne::sources(srcs.into_iter()), &mut out)
-            .is_err()
-        {
+        if b.finish().write(ariadne::sources(srcs), &mut out).is_err() {
             return head;
         }
         let body = String::from_utf8_lossy(&out).into_owned();
