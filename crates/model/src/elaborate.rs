@@ -131,7 +131,8 @@ impl<'a> Elab<'a> {
                                 f.name.text
                             ),
                         )
-                        .at(f.name.span),
+                        .at(f.name.span)
+                        .label("defined again here"),
                     );
                 }
                 self.funcs.insert(
@@ -265,6 +266,7 @@ impl<'a> Elab<'a> {
                                 ),
                             )
                             .at(p.name.span)
+                            .label("defined again here")
                             .note(format!(
                                 "first defined at {}",
                                 self.sources.location(defs[i].name.span)

@@ -318,3 +318,10 @@ case!(
     "E0102",
     "t\n.param a=(1)b=2\nR1 n 0 1k\n"
 );
+case!(node_without_edge, "W0202", "t\nV1 a 0 1\nR1 b 0 1k\n");
+case!(
+    parameter_redefined,
+    "W0204",
+    "t\n.param g=1\n.param g=2\nR1 a 0 {g}\n"
+);
+case!(zero_capacitance, "W0206", "t\nR1 a 0 1k\nC1 a 0 0\n");
