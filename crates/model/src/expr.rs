@@ -9,6 +9,13 @@
 //! the end segments. Where ngspice aborts or clamps (sqrt or log of a negative
 //! number, division by zero), the result here is not finite and the solver
 //! reports the edge and tension instead of continuing.
+//!
+//! Constants (`.param`, element values, everything outside a B-source) are
+//! evaluated in ngspice by its other parser, numparam, which swaps two
+//! functions: there `pwr(x,y)` is |x|^y and `pow(x,y)` is C's `pow` (−8 for
+//! pow(−2,3), NaN for pow(−2,0.5)). [`Compiler`] follows that in constant
+//! context (no probe scope), so a deck means in sncircuit what it means in
+//! ngspice.
 
 use sncircuit_netlist::ast::{BinOp, Name, SExpr, SExprKind, UnOp};
 use sncircuit_netlist::{Diagnostic, Span};
@@ -22,6 +29,8 @@ pub enum Builtin {
     Sgn,
     Pwr,
     Pow,
+    /// C's `pow` (numparam's `pow`): x^y with the sign of x for integer y.
+    RealPow,
     Sqrt,
     Exp,
     Ln,
@@ -88,7 +97,7 @@ impl Builtin {
             Abs => "abs",
             Sgn => "sgn",
             Pwr => "pwr",
-            Pow => "pow",
+            Pow | RealPow => "pow",
             Sqrt => "sqrt",
             Exp => "exp",
             Ln => "ln",
@@ -322,6 +331,18 @@ impl CExpr {
                     Sgn => Dual::c(sgn(x.v)),
                     Pwr => pwr(x, args[1].eval(v)),
                     Pow => abs_pow(x, args[1].eval(v)),
+                    RealPow => {
+                        let y = args[1].eval(v);
+                        let p = x.v.powf(y.v);
+                        let mut d = 0.0;
+                        if x.d != 0.0 {
+                            d += y.v * x.v.powf(y.v - 1.0) * x.d;
+                        }
+                        if y.d != 0.0 {
+                            d += p * x.v.ln() * y.d;
+                        }
+                        Dual { v: p, d }
+                    }
                     Sqrt => {
                         let s = x.v.sqrt();
                         c(s, 0.5 / s)
@@ -961,7 +982,7 @@ impl<'a> Compiler<'a> {
             let dep = self.nonlinear(&[(dx, args[0].span)])?;
             return Ok((CExpr::Pwl(Box::new(x), pts.into()), dep));
         }
-        let Some((b, arity)) = Builtin::lookup(name) else {
+        let Some((mut b, arity)) = Builtin::lookup(name) else {
             if self.failed_name(name) {
                 return Err(follow_on(e.span));
             }
@@ -989,6 +1010,14 @@ impl<'a> Compiler<'a> {
             } else {
                 format!("call it as {name}(x, y)")
             }));
+        }
+        if self.scope.is_none() {
+            // Constant context: ngspice's numparam meanings (module docs).
+            b = match b {
+                Builtin::Pwr => Builtin::Pow,
+                Builtin::Pow => Builtin::RealPow,
+                b => b,
+            };
         }
         let mut cs = Vec::new();
         let mut deps = Vec::new();

@@ -43,6 +43,11 @@ use std::sync::Mutex;
 const REL_TOL: f64 = 1e-9;
 const ABS_TOL: f64 = 1e-12;
 
+/// Whether our value matches ngspice's (false for a NaN).
+fn agrees(ours: f64, theirs: f64) -> bool {
+    (ours - theirs).abs() <= REL_TOL * theirs.abs() + ABS_TOL
+}
+
 /// Tensions at which every expression is compared (0 included: ngspice's
 /// sgn(0) = 0, u(0) = 0.5; -2.5 is a tie for nint).
 const XS: &[f64] = &[-2.5, -0.7, 0.0, 0.3, 1.0, 2.2];
@@ -104,6 +109,13 @@ const EXPRS: &[&str] = &[
     "V(a) < -1 || V(a) > 2",
     "!(V(a) > 0)",
     "(V(a) > 0)*V(a)",
+    "!V(a) == 0",
+    "1 - -V(a)",
+    "V(a) > 0 == 1",
+    "2*V(a) > 1 ? 3 : 4 + 1",
+    "V(a) < 1 && V(a) > -1 || V(a) > 2",
+    "V(a) > 0 ? V(a) < 1 ? 1 : 2 : 3",
+    "-V(a)^2 + 2^-2",
     // transcendental
     "exp(V(a))",
     "exp(-V(a)*V(a))",
@@ -138,6 +150,62 @@ const EXPRS: &[&str] = &[
     "g(f(V(a)), p)",
 ];
 
+/// Constant expressions as `.param` values, which ngspice evaluates with its
+/// numparam parser: there `pwr` is |x|^y and `pow` is C's pow, the other way
+/// round from B-sources.
+const PARAM_EXPRS: &[&str] = &[
+    "pwr(-2,3)",
+    "pwr(-2,0.5)",
+    "pwr(2,0.5)",
+    "pow(-2,3)",
+    "pow(-2,2)",
+    "pow(2,0.5)",
+    "(-2)^3",
+    "(-2)**3",
+    "(-2)^0.5",
+    "-2^2",
+    "2^3^2",
+    "2**0.5",
+    "3*-2",
+    "sgn(0)",
+    "sgn(-3)",
+    "abs(-3)",
+    "ln(2)",
+    "log(2)",
+    "log10(2)",
+    "exp(1)",
+    "sqrt(2)",
+    "nint(2.5)",
+    "nint(-2.5)",
+    "floor(-1.5)",
+    "ceil(-1.5)",
+    "2 > 1 ? 5 : 6",
+    "1 < 0 ? 5 : 6",
+    "!0",
+    "1 && 0 || 1",
+    "min(1,2)",
+    "max(1,2)",
+    "tanh(1)",
+    "atan(1)",
+    "sinh(1)",
+    "cosh(1)",
+    "asinh(1)",
+    "acosh(2)",
+    "atanh(0.5)",
+    "asin(0.5)",
+    "acos(0.5)",
+    "pi",
+    "1k*2",
+    "2.5meg/1e6",
+    "p*q",
+    "f(-2)",
+    "g(3, -2)",
+    "fp(-2)",
+    "fq(-2)",
+];
+
+const PARAM_PREAMBLE: &str = ".func fp(x) {pwr(x,3)}\n.func fq(x) {pow(x,3)}\n";
+
 fn ngspice_available() -> bool {
     Command::new("ngspice")
         .arg("--version")
@@ -154,6 +222,20 @@ fn ngspice_value(expr: &str, x: f64) -> Option<f64> {
          .nodeset V(a)={x:e}\n\
          .control\nset numdgt=15\nop\nprint v(b)\n.endc\n.end\n"
     );
+    ngspice_print(&deck, "v(b)").map(|v| -v)
+}
+
+/// The value of `.param x={expr}` in ngspice (as the voltage of `V1 a 0 {x}`).
+fn ngspice_param(expr: &str) -> Option<f64> {
+    let deck = format!(
+        "param\n{PREAMBLE}{PARAM_PREAMBLE}.param x={{{expr}}}\nV1 a 0 {{x}}\nR1 a 0 1\n\
+         .control\nset numdgt=15\nop\nprint v(a)\n.endc\n.end\n"
+    );
+    ngspice_print(&deck, "v(a)")
+}
+
+/// Runs a deck in `ngspice -b` and reads `print VAR` from its output.
+fn ngspice_print(deck: &str, var: &str) -> Option<f64> {
     let mut child = Command::new("ngspice")
         .arg("-b")
         .stdin(Stdio::piped())
@@ -169,10 +251,72 @@ fn ngspice_value(expr: &str, x: f64) -> Option<f64> {
         .unwrap();
     let out = child.wait_with_output().expect("ngspice finishes");
     let text = String::from_utf8_lossy(&out.stdout);
+    let prefix = format!("{var} = ");
     text.lines()
-        .find_map(|l| l.trim().strip_prefix("v(b) = "))
+        .find_map(|l| l.trim().strip_prefix(prefix.as_str()))
         .and_then(|v| v.trim().parse::<f64>().ok())
-        .map(|v| -v)
+}
+
+/// The sncircuit value of `.param x={expr}`.
+fn our_param(expr: &str) -> f64 {
+    let deck =
+        format!("param\n{PREAMBLE}{PARAM_PREAMBLE}.param x={{{expr}}}\nV1 a 0 {{x}}\nR1 a 0 1\n");
+    let parsed = parse_str("param.cir", &deck, None);
+    let e = elaborate(&parsed);
+    match e.circuit {
+        Some(c) => c.vsources[0].value,
+        None => f64::NAN,
+    }
+}
+
+#[test]
+fn param_expressions_match_ngspice_numparam() {
+    if !ngspice_available() {
+        println!("SKIPPED: `ngspice` is not on PATH; the differential test needs ngspice 39 (apt install ngspice)");
+        return;
+    }
+    let next = AtomicUsize::new(0);
+    let results = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..4 {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(&expr) = PARAM_EXPRS.get(i) else {
+                    break;
+                };
+                let theirs = ngspice_param(expr);
+                results.lock().unwrap().push((i, expr, theirs));
+            });
+        }
+    });
+    let mut results = results.into_inner().unwrap();
+    results.sort_by_key(|r| r.0);
+    let mut ran = 0;
+    let mut skipped = Vec::new();
+    let mut mismatches = Vec::new();
+    for (_, expr, theirs) in results {
+        let ours = our_param(expr);
+        match theirs {
+            None => skipped.push(expr),
+            Some(t) => {
+                ran += 1;
+                if !agrees(ours, t) {
+                    mismatches.push(format!(
+                        ".param x={{{expr}}}: sncircuit {ours:e}, ngspice {t:e}"
+                    ));
+                }
+            }
+        }
+    }
+    println!(
+        "{} .param cases: {ran} compared, skipped (ngspice failed): {skipped:?}",
+        PARAM_EXPRS.len()
+    );
+    assert!(mismatches.is_empty(), "{}", mismatches.join("\n"));
+    assert!(
+        ran * 10 >= PARAM_EXPRS.len() * 9,
+        "only {ran} ran; skipped {skipped:?}"
+    );
 }
 
 /// ψ(x) of the sncircuit edge `B1 a 0 I={expr}`.
@@ -228,8 +372,7 @@ fn expressions_match_ngspice() {
             None => skipped.push(format!("{expr} at {x}")),
             Some(t) => {
                 ran += 1;
-                let ok = (ours - t).abs() <= REL_TOL * t.abs() + ABS_TOL;
-                if !ok {
+                if !agrees(ours, t) {
                     mismatches.push(format!(
                         "{expr} at V(a)={x}: sncircuit {ours:e}, ngspice {t:e}"
                     ));
