@@ -63,7 +63,7 @@ Signed RC network, ngspice style
 * The power-law edge of the paper, written as ngspice users write it:
 B1 v1 v2 I={w1*pwr(V(v1,v2),a1)}
 B2 v2 0 I={3*pwr(V(v2),0.4)} ; an inline comment with a stray {
-B3 v3 v2 I={lin(V(v3,v2))} $ a dollar comment
+B3 v3 v2 I={lin(V(v3,v2))} $a dollar comment
 B4 v3 0
 + I={tanh(V(v3))}
 R1 v1 0 {rload}
@@ -71,7 +71,7 @@ R2 v3 0 4.7MEG
 C1 v1 0 {cnode}
 C2 v2 0 2.2nF
 V1 v4 0 DC 1.5
-R3 v4 v1 1kOhm
+R3 v4 v1 1kOhm // a C++-style comment, as ngspice allows
 I1 0 v3 100u
 .ic V(v1)=1 V(v2)=-0.5
 + V(v3)={w1/10}
@@ -419,7 +419,13 @@ fn malformed_variants_are_rejected_where_they_are_wrong() {
             "17:9",
             "SIN",
         ),
-        ("R3 v4 v1 1kOhm", "L3 v4 v1 1u", "E0105", "18:1", "L3"),
+        (
+            "R3 v4 v1 1kOhm // a C++-style comment, as ngspice allows",
+            "L3 v4 v1 1u",
+            "E0105",
+            "18:1",
+            "L3",
+        ),
         ("I1 0 v3 100u", "I1 0 v3", "E0104", "19:1", "I1 0 v3"),
         ("\n.op\n", "\n.opp\n", "E0106", "22:1", ".opp"),
     ];
@@ -442,5 +448,91 @@ fn malformed_variants_are_rejected_where_they_are_wrong() {
         );
         assert_eq!(parsed.sources.snippet(span), text, "{replacement}:\n{all}");
         assert!(d.help.is_some(), "{replacement}: no help:\n{all}");
+    }
+}
+
+/// Values as ngspice reads them: `R1 a 0 VALUE` across a 1 V source draws
+/// a current equal to the conductance, which ngspice prints with 15 digits
+/// (`set numdgt=15`); the tolerance 1e-9 relative covers that printing and
+/// ngspice's decimal parsing (accurate to an ulp). Skipped (with a message)
+/// when ngspice is not on PATH.
+#[test]
+fn values_read_as_ngspice_reads_them() {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let available = Command::new("ngspice")
+        .arg("--version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !available {
+        println!("SKIPPED: `ngspice` is not on PATH (apt install ngspice)");
+        return;
+    }
+    // Tails of `R1 a 0 ...`: suffixes, units, comments, continuations, forms.
+    let values = [
+        "2.2k",
+        "4.7MEG",
+        "4.7meg",
+        "1M",
+        "1m",
+        "1meter",
+        "1mil",
+        "10kOhm",
+        "1.5e-3k",
+        "2.5e3u",
+        "1e-3meg",
+        "1f",
+        "1a",
+        "1A",
+        "1x",
+        "3t",
+        "2g",
+        "47n",
+        "100p",
+        "2 m=2",
+        "r=5",
+        "3 $c",
+        "3 ; c",
+        "3 // c",
+        "'2*3'",
+        "{2*3}",
+        "{p*2}",
+        "{1k/p}",
+        "\n+ 7",
+        "7\n* comment between\n+ m=7",
+        "{pwr(-2,2)+1}",
+        "{pow(-2,3)+10}",
+    ];
+    for v in values {
+        let card = format!(".param p=4\nV1 a 0 DC 1\nR1 a 0 {v}\n");
+        let deck = format!("values\n{card}.control\nset numdgt=15\nop\nprint i(V1)\n.endc\n.end\n");
+        let mut child = Command::new("ngspice")
+            .arg("-b")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        child
+            .stdin
+            .take()
+            .unwrap()
+            .write_all(deck.as_bytes())
+            .unwrap();
+        let out = child.wait_with_output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        let theirs = -text
+            .lines()
+            .find_map(|l| l.trim().strip_prefix("i(v1) = "))
+            .and_then(|s| s.trim().parse::<f64>().ok())
+            .unwrap_or_else(|| panic!("ngspice did not run `R1 a 0 {v}`:\n{text}"));
+        let c = clean(&format!("values\n{card}"));
+        let ours = param(&c, "r1", "w");
+        assert!(
+            (ours - theirs).abs() <= 1e-9 * theirs.abs(),
+            "R1 a 0 {v:?}: sncircuit conductance {ours:e}, ngspice {theirs:e}"
+        );
     }
 }

@@ -1,4 +1,7 @@
-//! Differential test of B-source expression semantics against ngspice.
+//! Differential tests of expression semantics against ngspice: B-source
+//! expressions of V(a) (`expressions_match_ngspice`) and constant `.param`
+//! expressions (`param_expressions_match_ngspice_numparam`), which ngspice
+//! evaluates with a different parser.
 //!
 //! For each expression `expr` of V(a) and each tension x, ngspice runs
 //!

@@ -59,9 +59,8 @@ impl Card {
     }
 }
 
-/// Removes an end-of-line comment (`;` anywhere, `$` preceded by blank and
-/// followed by blank or end of line) outside quotes and braces. Returns the
-/// length of the code part.
+/// Removes an end-of-line comment (`;` or `//` anywhere, `$` after a blank)
+/// outside quotes and braces, as ngspice does. Returns the length of the code part.
 fn code_len(line: &str) -> usize {
     let b = line.as_bytes();
     let mut depth = 0i32;
@@ -79,12 +78,10 @@ fn code_len(line: &str) -> usize {
             b'{' => depth += 1,
             b'}' => depth -= 1,
             b';' if depth <= 0 => return i,
-            b'$' if depth <= 0 => {
-                let before = i == 0 || b[i - 1] == b' ' || b[i - 1] == b'\t';
-                let after = i + 1 == b.len() || b[i + 1] == b' ' || b[i + 1] == b'\t';
-                if before && after {
-                    return i;
-                }
+            b'/' if depth <= 0 && b.get(i + 1) == Some(&b'/') => return i,
+            // ngspice: `$` after a blank starts a comment (`2 $c` is 2).
+            b'$' if depth <= 0 && (i == 0 || b[i - 1] == b' ' || b[i - 1] == b'\t') => {
+                return i;
             }
             _ => {}
         }
@@ -416,7 +413,7 @@ pub fn number_prefix(s: &str) -> Option<(f64, &str)> {
             Some(b'n') => (1e-9, 1),
             Some(b'p') => (1e-12, 1),
             Some(b'f') => (1e-15, 1),
-            Some(b'a') => (1e-18, 1),
+            // No atto: ngspice 39 reads `1a` (and `1A`, amperes) as 1.
             _ => (1.0, 0),
         }
     };
