@@ -202,6 +202,28 @@ pub struct Tolerances {
     /// Minimum conductance (overrides .options gmin).
     #[arg(long)]
     pub gmin: Option<f64>,
+    /// Linear solver: auto (Cholesky, or CG when the factor would fill in badly), direct, iterative.
+    #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
+    pub solver: SolverArg,
+}
+
+#[derive(clap::ValueEnum, Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum SolverArg {
+    #[default]
+    Auto,
+    Direct,
+    Iterative,
+}
+
+impl SolverArg {
+    pub fn backend(self) -> sncircuit_solve::linsys::BackendChoice {
+        use sncircuit_solve::linsys::BackendChoice;
+        match self {
+            SolverArg::Auto => BackendChoice::Auto,
+            SolverArg::Direct => BackendChoice::Direct,
+            SolverArg::Iterative => BackendChoice::Iterative,
+        }
+    }
 }
 
 #[derive(Subcommand, Debug)]

@@ -55,7 +55,7 @@ pub fn run(what: GenWhat, output: Option<&Path>) -> CmdResult {
             if nodes > 100_000_000 {
                 return Err(Failure::Usage("error: --nodes is limited to 10^8".into()));
             }
-            if !(avg_degree >= 0.0 && avg_degree <= 1000.0) {
+            if !(0.0..=1000.0).contains(&avg_degree) {
                 return Err(Failure::Usage(format!(
                     "error: --avg-degree {avg_degree} must be in [0, 1000]"
                 )));

@@ -66,7 +66,7 @@ pub fn run(path: &Path, json: bool, tol: &Tolerances, quiet: bool) -> CmdResult 
     let mut l = load(path, quiet || json)?;
     super::apply_tolerances(&mut l.circuit.options, tol)?;
     let c = &l.circuit;
-    let sol = sncircuit_solve::op::operating_point(c, Default::default())
+    let sol = sncircuit_solve::op::operating_point(c, tol.solver.backend())
         .map_err(|e| dc_failure(c, e, "the operating point"))?;
     if json {
         let n = Named {

@@ -66,7 +66,7 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
         values,
         record: record.clone(),
     };
-    let r = sweep(&c, &spec, Default::default()).map_err(|e| dc_failure(&c, e, "the sweep"))?;
+    let r = sweep(&c, &spec, a.tol.solver.backend()).map_err(|e| dc_failure(&c, e, "the sweep"))?;
     let folded = !r.folds.is_empty();
     let mut csv = csv::Writer::from_writer(Vec::new());
     let mut head = vec!["zeta".to_string(), "mu".to_string()];
@@ -198,7 +198,7 @@ pub fn run_dot_dc(path: &Path, output: Option<&Path>, tol: &Tolerances, quiet: b
         values,
         record: (0..c.nodes.len()).collect(),
     };
-    let r = sweep(c, &spec, Default::default()).map_err(|e| dc_failure(c, e, "the .dc sweep"))?;
+    let r = sweep(c, &spec, tol.solver.backend()).map_err(|e| dc_failure(c, e, "the .dc sweep"))?;
     let mut csv = csv::Writer::from_writer(Vec::new());
     let mut head = vec![source.clone()];
     head.extend(c.nodes.iter().map(|n| format!("V({})", n.name)));

@@ -132,7 +132,7 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         }
         (y, "initial conditions")
     } else {
-        let op = sncircuit_solve::op::operating_point(c, Default::default())
+        let op = sncircuit_solve::op::operating_point(c, a.tol.solver.backend())
             .map_err(|e| dc_failure(c, e, "the initial operating point"))?;
         (op.potentials, "DC operating point")
     };
@@ -146,7 +146,7 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         every_step: a.steps,
         steady: a.steady,
     };
-    let r = match transient(c, &spec, Default::default()) {
+    let r = match transient(c, &spec, a.tol.solver.backend()) {
         Ok(r) => r,
         Err(TranError::StepTooSmall { time, step, detail }) => {
             return Err(Failure::NoConvergence(format!(

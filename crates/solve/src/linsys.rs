@@ -176,7 +176,7 @@ pub struct LinSolver {
     backend: Backend,
     /// Whether the current factorisation is LU (after a failed Cholesky).
     current: Backend,
-    cg_diag: Vec<f64>,
+    tree: TreePrecond,
     cg_values: Vec<f64>,
     work: Vec<f64>,
     pub stats: LinStats,
@@ -198,7 +198,7 @@ impl LinSolver {
             lu: None,
             backend: Backend::Cholesky,
             current: Backend::Cholesky,
-            cg_diag: Vec::new(),
+            tree: TreePrecond::default(),
             cg_values: Vec::new(),
             work: Vec::new(),
             stats: LinStats::default(),
@@ -249,7 +249,7 @@ impl LinSolver {
     }
 
     /// The backend used by the last factorisation.
-    pub fn backend(&self) -> Backend {
+    pub fn current_backend(&self) -> Backend {
         self.current
     }
 
@@ -342,14 +342,8 @@ impl LinSolver {
         if self.backend == Backend::Cg {
             self.cg_values.clear();
             self.cg_values.extend_from_slice(values);
-            let p = &*self.pattern;
-            self.cg_diag.resize(p.n, 0.0);
-            for j in 0..p.n {
-                let d = values[p.diag_slot(j)];
-                self.cg_diag[j] = if d > 0.0 { 1.0 / d } else { 0.0 };
-            }
-            if self.cg_diag.iter().any(|d| *d == 0.0) {
-                // Not SPD: solve directly.
+            if !self.tree.build(&self.pattern, values) {
+                // Not a symmetric M-matrix (negative slopes): solve directly.
                 return self.factor_lu(values);
             }
             self.current = Backend::Cg;
@@ -427,13 +421,12 @@ impl LinSolver {
         }
         x.iter_mut().for_each(|v| *v = 0.0);
         r.copy_from_slice(rhs);
-        for i in 0..n {
-            z[i] = r[i] * self.cg_diag[i];
-        }
+        z.copy_from_slice(r);
+        self.tree.apply(z);
         let mut dir = z.to_vec();
         let mut rz: f64 = r.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
         let tol = 1e-13 * bnorm;
-        let maxit = (10 * n).max(200);
+        let maxit = (2 * n).clamp(200, 20_000);
         let mut it = 0;
         loop {
             p.matvec(&self.cg_values, &dir, q);
@@ -457,15 +450,20 @@ impl LinSolver {
                 break;
             }
             if it >= maxit {
+                if crate::newton::debug() {
+                    eprintln!(
+                        "  cg: no convergence after {it} iterations, rel residual {:.2e}",
+                        rn.sqrt() / bnorm
+                    );
+                }
                 self.stats.cg_iterations += it;
                 return Err(LinError::NoConvergence {
                     iters: it,
                     resid: rn.sqrt() / bnorm,
                 });
             }
-            for i in 0..n {
-                z[i] = r[i] * self.cg_diag[i];
-            }
+            z.copy_from_slice(r);
+            self.tree.apply(z);
             let rz_new: f64 = r.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
             let beta = rz_new / rz;
             rz = rz_new;
@@ -474,8 +472,146 @@ impl LinSolver {
             }
         }
         self.stats.cg_iterations += it;
+        if crate::newton::debug() {
+            eprintln!("  cg: {it} iterations");
+        }
         rhs.copy_from_slice(x);
         Ok(())
+    }
+}
+
+/// Spanning-tree preconditioner (support-graph preconditioning, Vaidya):
+/// M = the maximum-weight spanning forest of the matrix's graph, with the
+/// matrix's own diagonal. M is factored exactly in O(n) by eliminating the
+/// forest from its leaves (no fill). It captures the stiffest edges, whose
+/// conductances (power laws near zero tension) vary over many decades and
+/// defeat diagonal scaling.
+#[derive(Debug, Clone, Default)]
+struct TreePrecond {
+    /// Elimination order: every node after its children.
+    order: Vec<usize>,
+    parent: Vec<usize>,
+    /// Off-diagonal value to the parent (M_{i,parent}).
+    up: Vec<f64>,
+    /// Pivots.
+    d: Vec<f64>,
+}
+
+impl TreePrecond {
+    /// Builds and factors M; false if the matrix is not a symmetric M-matrix
+    /// with positive pivots.
+    fn build(&mut self, p: &SymPattern, values: &[f64]) -> bool {
+        let n = p.n;
+        let mut edges: Vec<(f64, usize, usize)> = Vec::with_capacity(p.nnz().saturating_sub(n));
+        let mut diag = vec![0.0; n];
+        for j in 0..n {
+            for q in p.col_ptr[j]..p.col_ptr[j + 1] {
+                let i = p.row_idx[q];
+                let v = values[q];
+                if i == j {
+                    diag[j] = v;
+                } else if v > 0.0 {
+                    return false;
+                } else if v < 0.0 {
+                    edges.push((-v, i, j));
+                }
+            }
+        }
+        if diag.iter().any(|d| !(*d > 0.0)) {
+            return false;
+        }
+        edges.sort_unstable_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
+        let mut uf: Vec<usize> = (0..n).collect();
+        fn find(p: &mut [usize], mut x: usize) -> usize {
+            while p[x] != x {
+                p[x] = p[p[x]];
+                x = p[x];
+            }
+            x
+        }
+        let mut adj_start = vec![0usize; n + 1];
+        let mut tree: Vec<(usize, usize, f64)> = Vec::with_capacity(n);
+        for &(w, a, b) in &edges {
+            let (ra, rb) = (find(&mut uf, a), find(&mut uf, b));
+            if ra != rb {
+                uf[ra] = rb;
+                tree.push((a, b, w));
+                adj_start[a + 1] += 1;
+                adj_start[b + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            adj_start[i + 1] += adj_start[i];
+        }
+        let mut fill = adj_start.clone();
+        let mut adj = vec![(0usize, 0.0f64); adj_start[n]];
+        for &(a, b, w) in &tree {
+            adj[fill[a]] = (b, w);
+            fill[a] += 1;
+            adj[fill[b]] = (a, w);
+            fill[b] += 1;
+        }
+        // BFS order from each root; eliminate in reverse (leaves first).
+        self.parent.clear();
+        self.parent.resize(n, usize::MAX);
+        self.up.clear();
+        self.up.resize(n, 0.0);
+        let mut seen = vec![false; n];
+        let mut bfs = Vec::with_capacity(n);
+        for r in 0..n {
+            if seen[r] {
+                continue;
+            }
+            seen[r] = true;
+            let start = bfs.len();
+            bfs.push(r);
+            let mut h = start;
+            while h < bfs.len() {
+                let u = bfs[h];
+                h += 1;
+                for &(v, w) in &adj[adj_start[u]..adj_start[u + 1]] {
+                    if !seen[v] {
+                        seen[v] = true;
+                        self.parent[v] = u;
+                        self.up[v] = -w;
+                        bfs.push(v);
+                    }
+                }
+            }
+        }
+        self.d = diag;
+        for &i in bfs.iter().rev() {
+            let pi = self.parent[i];
+            if pi != usize::MAX {
+                let l = self.up[i] / self.d[i];
+                self.d[pi] -= l * self.up[i];
+            }
+            if !(self.d[i] > 0.0) {
+                return false;
+            }
+        }
+        self.order = bfs;
+        true
+    }
+
+    /// z ← M⁻¹ z.
+    fn apply(&self, z: &mut [f64]) {
+        // Forward: eliminate children into parents.
+        for &i in self.order.iter().rev() {
+            let pi = self.parent[i];
+            if pi != usize::MAX {
+                z[pi] -= self.up[i] / self.d[i] * z[i];
+            }
+        }
+        // Back substitution from the roots.
+        for &i in &self.order {
+            let pi = self.parent[i];
+            z[i] = if pi != usize::MAX {
+                (z[i] - self.up[i] * z[pi]) / self.d[i]
+            } else {
+                z[i] / self.d[i]
+            };
+        }
     }
 }
 
@@ -524,7 +660,7 @@ mod tests {
         v[d] = -3.0;
         let mut s = LinSolver::new(p.clone(), BackendChoice::Direct).unwrap();
         s.factor(&v).unwrap();
-        assert_eq!(s.backend(), Backend::Lu);
+        assert_eq!(s.current_backend(), Backend::Lu);
         let mut x = b.clone();
         s.solve(&mut x).unwrap();
         let mut ax = vec![0.0; n];

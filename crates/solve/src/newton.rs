@@ -281,6 +281,7 @@ pub fn factor(sys: &System, extra: &Extra, lambda: f64, w: &mut Work) -> Result<
 
 struct Weights {
     wr: Vec<f64>,
+    tol: Tol,
 }
 
 fn weights(tol: &Tol, w: &Work) -> Weights {
@@ -290,6 +291,7 @@ fn weights(tol: &Tol, w: &Work) -> Weights {
             .iter()
             .map(|s| 1.0 / (tol.abstol + tol.reltol * s))
             .collect(),
+        tol: *tol,
     }
 }
 
@@ -356,6 +358,27 @@ fn fill_report(rep: &mut Report, tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64
     rep.worst_edge = (wmm > 0.0).then_some(wmi);
 }
 
+/// Evaluates the state and returns its tolerance-weighted residual merit.
+pub fn merit_at(
+    sys: &System,
+    edges: &Edges,
+    st: &mut State,
+    extra: &Extra,
+    tol: &Tol,
+    w: &mut Work,
+) -> f64 {
+    if evaluate(sys, edges, st, extra, w).is_some() {
+        return f64::INFINITY;
+    }
+    let wt = weights(tol, w);
+    let m = merit(tol, edges, &wt, &w.r, &w.v, &st.vhat).0;
+    if m.is_finite() {
+        m
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// Whether the current evaluation meets the residual tolerances.
 fn residual_ok(tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64]) -> bool {
     for (k, &r) in w.r.iter().enumerate() {
@@ -374,14 +397,27 @@ fn residual_ok(tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64]) -> bool {
 }
 
 /// SPICE's device-current test: every edge current changed by at most
-/// `reltol·|i| + abstol` since the previous evaluation. Updates `iprev`.
-fn currents_settled(tol: &Tol, w: &mut Work) -> bool {
+/// `reltol·max(|i|, I_node) + abstol` since the previous evaluation, where
+/// I_node is the total current at the less busy end of the edge (an edge
+/// carrying a tiny current is settled when its change is negligible for the
+/// KCL of its nodes). Updates `iprev`.
+fn currents_settled(sys: &System, tol: &Tol, w: &mut Work) -> bool {
     let mut ok = true;
-    for (a, b) in w.i.iter().zip(w.iprev.iter_mut()) {
-        if (a - *b).abs() > tol.reltol * a.abs().max(b.abs()) + tol.abstol {
-            ok = false;
+    for k in 0..w.i.len() {
+        let (a, b) = (w.i[k], w.iprev[k]);
+        let d = (a - b).abs();
+        if d > tol.reltol * a.abs().max(b.abs()) + tol.abstol {
+            let (va, vb) = sys_edge_vars(sys, k);
+            let node = match (va, vb) {
+                (Some(x), Some(y)) => w.scale[x].min(w.scale[y]),
+                (Some(x), None) | (None, Some(x)) => w.scale[x],
+                (None, None) => 0.0,
+            };
+            if d > tol.reltol * node + tol.abstol {
+                ok = false;
+            }
         }
-        *b = *a;
+        w.iprev[k] = a;
     }
     ok
 }
@@ -423,7 +459,7 @@ pub fn hybrid(
             break;
         }
         let settled =
-            !opts.current_test || currents_settled(tol, w) || iter == 0 && opts.min_iter == 0;
+            !opts.current_test || currents_settled(sys, tol, w) || iter == 0 && opts.min_iter == 0;
         if last_step_small
             && settled
             && iter >= opts.min_iter
@@ -474,7 +510,7 @@ pub fn hybrid(
             let mut best: Option<(f64, f64)> = None;
             let mut found = false;
             for _ in 0..12 {
-                let m = trial(sys, edges, st, extra, tol, &wt, t, w);
+                let m = trial(sys, edges, st, extra, &wt, t, w);
                 if debug() {
                     eprintln!("   t={t:e} merit {m:.3e}");
                 }
@@ -491,7 +527,7 @@ pub fn hybrid(
                 if let Some((bt, bm)) = best {
                     if bm < m0 {
                         t = bt;
-                        let _ = trial(sys, edges, st, extra, tol, &wt, t, w);
+                        let _ = trial(sys, edges, st, extra, &wt, t, w);
                         found = true;
                     }
                 }
@@ -558,11 +594,11 @@ fn trial(
     edges: &Edges,
     st: &State,
     extra: &Extra,
-    tol: &Tol,
     wt: &Weights,
     t: f64,
     w: &mut Work,
 ) -> f64 {
+    let tol = &wt.tol;
     for k in 0..sys.nvar {
         w.xt[k] = st.x[k] + t * w.dx[k];
     }
@@ -640,7 +676,7 @@ pub fn cocontent_newton(
             rep.nonfinite_edge = Some(b);
             break;
         }
-        let settled = currents_settled(tol, w);
+        let settled = currents_settled(sys, tol, w);
         if it > 0 && moved_small && settled && residual_ok(tol, &consistent, w, &st.vhat) {
             rep.converged = true;
             break;

@@ -627,6 +627,7 @@ impl Dc {
         }
         self.sys.set_param(p, p0);
         let dp = value - p0;
+        let old = self.state.clone();
         // Tangent predictor: J t = −∂F/∂p with the slopes at the current state.
         // At an exactly zero state (degenerate for power laws) the tangent is
         // meaningless; start from the state itself.
@@ -671,6 +672,30 @@ impl Dc {
             }
         }
         self.sys.set_param(p, value);
+        // Keep the prediction only if it is a better start than the old state.
+        if ok_tangent {
+            let predicted = self.state.clone();
+            let mp = crate::newton::merit_at(
+                &self.sys,
+                &self.edges,
+                &mut self.state,
+                &none,
+                &self.tol,
+                &mut self.work,
+            );
+            self.state = old.clone();
+            let mo = crate::newton::merit_at(
+                &self.sys,
+                &self.edges,
+                &mut self.state,
+                &none,
+                &self.tol,
+                &mut self.work,
+            );
+            if mp <= mo {
+                self.state = predicted;
+            }
+        }
         let r = hybrid(
             &self.sys,
             &self.edges,

@@ -195,7 +195,7 @@ fn natural(
         let f0 = dc.lin_stats().factorizations;
         let good = dc.state.clone();
         let from = dc.sys.param(spec.param);
-        let r = dc.continue_to(spec.param, target, 25);
+        let r = dc.continue_to(spec.param, target, 12);
         let mut iters = r.iterations;
         let mut rep = r;
         if !rep.converged {
