@@ -116,7 +116,9 @@ pub struct Options {
     pub itl4: usize,
     /// Transient truncation-error overestimation factor (7).
     pub trtol: f64,
-    /// Charge tolerance for the transient error control (1e-14).
+    /// SPICE's charge tolerance (1e-14). Accepted and exported for
+    /// compatibility; sncircuit's truncation-error control is in volts
+    /// (reltol·|y| + vntol per node).
     pub chgtol: f64,
     /// sncircuit: transient stops when a potential exceeds this bound (1e9).
     pub divergence: f64,

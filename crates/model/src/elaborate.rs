@@ -452,7 +452,7 @@ impl<'a> Elab<'a> {
                 continue;
             }
             let Some(k) = def.params.iter().position(|s| s.name == p.name.text) else {
-                return Err(unknown_param(&p.name, def.name, def.params));
+                return Err(unknown_param(&p.name, def.name, def.params, true));
             };
             values[k] = Some((
                 self.constant(&p.value, &format!("model parameter `{}`", p.name.text))?,
@@ -496,22 +496,23 @@ impl<'a> Elab<'a> {
             .trim(csv::Trim::All)
             .from_reader(text.as_bytes());
         let mut pts = Vec::new();
-        for (line, rec) in rdr.records().enumerate() {
+        for (k, rec) in rdr.records().enumerate() {
             let rec = rec.map_err(|e| {
                 Diagnostic::error(codes::TABLE_FILE, format!("`{}`: {e}", full.display())).at(span)
             })?;
+            let line = rec.position().map(|p| p.line() as usize).unwrap_or(k + 1);
             let a = rec.get(0).and_then(|s| s.parse::<f64>().ok());
             let b = rec.get(1).and_then(|s| s.parse::<f64>().ok());
             match (a, b) {
                 (Some(a), Some(b)) => pts.push((a, b)),
-                _ if pts.is_empty() && line == 0 => continue, // header row
+                _ if pts.is_empty() && k == 0 => continue, // header row
                 _ => {
                     return Err(Diagnostic::error(
                         codes::TABLE_FILE,
                         format!(
                             "`{}` line {}: expected two numbers (tension, current)",
                             full.display(),
-                            line + 1
+                            line
                         ),
                     )
                     .at(span)
@@ -587,6 +588,7 @@ impl<'a> Elab<'a> {
                                 default: Some(1.0),
                                 doc: "",
                             }],
+                            false,
                         ));
                     }
                     let v = el.value.as_ref().expect("parser guarantees a value");
@@ -618,9 +620,6 @@ impl<'a> Elab<'a> {
                 let mut c = Compiler::new(&self.params, &self.funcs, Some(&scope))
                     .with_failed(&self.failed, &self.failed_nodes);
                 let compiled = c.branch_function(v)?;
-                if let Some(p) = el.params.first() {
-                    return Err(unknown_param(&p.name, "behavioural source", &[]));
-                }
                 let text = self.sources.snippet(v.span).to_string();
                 let (func, recognised): (EdgeFn, bool) = match expr::recognise(&compiled) {
                     Some(Recognised::Linear(w)) => (Arc::new(Linear::new(w)), true),
@@ -698,6 +697,7 @@ impl<'a> Elab<'a> {
                                 default: None,
                                 doc: "",
                             }],
+                            false,
                         ));
                     }
                 }
@@ -813,6 +813,7 @@ impl<'a> Elab<'a> {
                             default: Some(1.0),
                             doc: "",
                         }],
+                        false,
                     ));
                 }
                 if mult == 1.0 {
@@ -833,7 +834,7 @@ impl<'a> Elab<'a> {
                 let mut vals = values.clone();
                 for p in inst {
                     let Some(k) = def.params.iter().position(|s| s.name == p.name.text) else {
-                        return Err(unknown_param(&p.name, def.name, def.params));
+                        return Err(unknown_param(&p.name, def.name, def.params, true));
                     };
                     vals[k] = Some((
                         self.constant(&p.value, &format!("parameter `{}`", p.name.text))?,
@@ -865,10 +866,13 @@ impl<'a> Elab<'a> {
                         }
                     }
                 }
-                // The multiplier scales the first (gain) parameter of every family.
+                // The multiplier m scales the current (m edges in parallel):
+                // every parameter the current is proportional to.
                 let m = mult * model_mult.unwrap_or(1.0);
                 if m != 1.0 {
-                    nums[0] *= m;
+                    for &g in def.gains {
+                        nums[g] *= m;
+                    }
                 }
                 (def.build)(&nums).map_err(|msg| {
                     // The message names the offending parameter ("alpha must be
@@ -900,9 +904,12 @@ impl<'a> Elab<'a> {
             None => {
                 let names: Vec<&str> = self.circuit.node_index.keys().map(String::as_str).collect();
                 let d = if ic.node.text == "0" || ic.node.text == "gnd" {
-                    Diagnostic::error(codes::IC_NODE, "ground has no initial condition")
-                        .at(ic.node.span)
-                        .help("ground is always at 0 V")
+                    return Err(Diagnostic::error(
+                        codes::IC_NODE,
+                        "ground has no initial condition",
+                    )
+                    .at(ic.node.span)
+                    .help("ground is always at 0 V; remove this entry"));
                 } else {
                     Diagnostic::error(
                         codes::IC_NODE,
@@ -1207,11 +1214,11 @@ enum ModelBase {
     },
 }
 
-fn unknown_param(name: &Name, what: &str, specs: &[ParamSpec]) -> Diagnostic {
+fn unknown_param(name: &Name, what: &str, specs: &[ParamSpec], with_m: bool) -> Diagnostic {
     let names: Vec<&str> = specs
         .iter()
         .map(|s| s.name)
-        .chain(std::iter::once("m"))
+        .chain(with_m.then_some("m"))
         .collect();
     let d = Diagnostic::error(
         codes::UNKNOWN_PARAMETER,

@@ -28,7 +28,6 @@ pub mod codes {
     pub const UNSUPPORTED_DIRECTIVE: &str = "E0111";
     pub const TOO_MANY_ERRORS: &str = "E0199";
     pub const IGNORED: &str = "W0101";
-    pub const NO_END: &str = "W0102";
 }
 
 /// The maximum `.include` nesting depth.
@@ -666,10 +665,13 @@ impl Parser {
                             return Err(Diagnostic::error(codes::BAD_PARAM, format!("option `{}` has no value", name.text))
                                 .at(name.span));
                         };
-                        out.push(OptionDef {
-                            name,
-                            value: Some(cx.value(v, "an option value")?),
-                        });
+                        // Word values (`method=gear`) are ngspice settings
+                        // sncircuit does not use: kept as flags (warned about).
+                        let value = match &v.kind {
+                            TokKind::Word(w) if lex::spice_number(w).is_none() => None,
+                            _ => Some(cx.value(v, "an option value")?),
+                        };
+                        out.push(OptionDef { name, value });
                         i += 3;
                     } else {
                         out.push(OptionDef { name, value: None });
@@ -683,7 +685,11 @@ impl Parser {
                 self.error(
                     Diagnostic::warning(codes::IGNORED, format!("`.{dir}` is ignored by sncircuit"))
                         .at(dspan)
-                        .note("sncircuit writes every node to its CSV output; use --nodes to choose"),
+                        .note(if matches!(dir, "save" | "print" | "plot" | "probe" | "meas" | "measure" | "four") {
+                            "sncircuit writes every node to its CSV output; use --nodes to choose"
+                        } else {
+                            "it has no effect on sncircuit's analyses"
+                        }),
                 );
                 Ok(None)
             }

@@ -87,6 +87,7 @@ pub static DEF: FamilyDef = FamilyDef {
         },
     ],
     doc: "ψ(v) = gb·v + ½(ga − gb)(|v + bp| − |v − bp|)",
+    gains: &[0, 1],
     build: |p| Ok(Arc::new(Chua::new(p[0], p[1], p[2])?)),
 };
 

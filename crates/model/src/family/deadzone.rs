@@ -66,6 +66,7 @@ pub static DEF: FamilyDef = FamilyDef {
         },
     ],
     doc: "ψ(v) = w·sgn(v)·max(|v| − d, 0)",
+    gains: &[0],
     build: |p| Ok(Arc::new(DeadZone::new(p[0], p[1])?)),
 };
 

@@ -65,6 +65,7 @@ pub static DEF: FamilyDef = FamilyDef {
         },
     ],
     doc: "ψ(v) = ic·sin(v/φ)",
+    gains: &[0],
     build: |p| Ok(Arc::new(Josephson::new(p[0], p[1])?)),
 };
 

@@ -47,6 +47,7 @@ pub static DEF: FamilyDef = FamilyDef {
         doc: "conductance (1/ohm); negative for a negative edge",
     }],
     doc: "ψ(v) = w·v",
+    gains: &[0],
     build: |p| Ok(Arc::new(Linear::new(p[0]))),
 };
 

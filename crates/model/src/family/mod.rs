@@ -193,6 +193,9 @@ pub struct FamilyDef {
     pub name: &'static str,
     pub aliases: &'static [&'static str],
     pub params: &'static [ParamSpec],
+    /// Indices of the parameters the current is proportional to (scaled by
+    /// the multiplier `m`).
+    pub gains: &'static [usize],
     pub doc: &'static str,
     /// Builds the edge function from the parameter values, in the order of
     /// `params`; `Err` says which value is out of range and why.

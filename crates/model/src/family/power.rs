@@ -70,6 +70,7 @@ pub static DEF: FamilyDef = FamilyDef {
         },
     ],
     doc: "ψ(v) = w·sgn(v)·|v|^α",
+    gains: &[0],
     build: |p| Ok(Arc::new(Power::new(p[0], p[1])?)),
 };
 

@@ -59,6 +59,7 @@ pub static DEF: FamilyDef = FamilyDef {
         },
     ],
     doc: "ψ(v) = is·tanh(v/vs)",
+    gains: &[0],
     build: |p| Ok(Arc::new(Tanh::new(p[0], p[1])?)),
 };
 

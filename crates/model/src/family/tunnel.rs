@@ -123,6 +123,7 @@ pub static DEF: FamilyDef = FamilyDef {
         },
     ],
     doc: "ψ(v) = ip·(v/vp)·e^{1−v/vp} + is·(e^{v/vt} − 1)",
+    gains: &[0, 2],
     build: |p| Ok(Arc::new(Tunnel::new(p[0], p[1], p[2], p[3])?)),
 };
 
