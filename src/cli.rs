@@ -106,7 +106,7 @@ pub enum DcCommand {
         allow_negative_numbers = true,
         after_help = "An ideal voltage source of value ζ is put between P and Q; for each ζ sampled on \
 [START, STOP] the flow μ̄(ζ) into the two-terminal network is computed (paper, Algorithm 1).\n\n\
-Examples:\n  sncircuit dc sweep v1 v4 -100 100\n  sncircuit dc sweep v1 v4 -100 100 net.cir --without e14 --points 401 -o fe.csv\n  sncircuit dc sweep v1 v4 -10 10 --step 0.05 --emit-model fe > fe.model"
+Examples:\n  sncircuit dc sweep v1 v4 -100 100\n  sncircuit dc sweep v1 v4 -100 100 net.cir --without e14 --points 401 -o fe.csv\n  sncircuit dc sweep v1 v4 -10 10 --step 0.05 --emit-model fe -o fe.csv"
     )]
     Sweep(SweepArgs),
 }
@@ -140,16 +140,16 @@ pub struct SweepArgs {
     /// Output CSV (default: standard output).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// Also write the interpolated ψ̄ as a `.model NAME pwl ...` card (to FILE, or stderr summary + stdout if -o is used).
+    /// Also write the interpolated ψ̄ as a `.model NAME pwl ...` card, to NAME.model (or --model-file).
     #[arg(long, value_name = "NAME")]
     pub emit_model: Option<String>,
-    /// File for the emitted model card (default: NAME.model).
+    /// File for the emitted model card (default: NAME.model; `-` for standard output when -o is a file).
     #[arg(long, value_name = "FILE", requires = "emit_model")]
     pub model_file: Option<PathBuf>,
     /// Extra node potentials to write as CSV columns.
     #[arg(long, value_delimiter = ',')]
     pub nodes: Vec<String>,
-    /// Print the sweep summary as JSON on stderr.
+    /// Print the sweep summary as JSON (on stdout when -o is a file, else on stderr) instead of text.
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]

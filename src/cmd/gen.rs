@@ -49,8 +49,10 @@ pub fn run(what: GenWhat, output: Option<&Path>) -> CmdResult {
             avg_degree,
             common,
         } => {
-            if nodes == 0 {
-                return Err(Failure::Usage("error: --nodes must be at least 1".into()));
+            if nodes < 2 {
+                return Err(Failure::Usage(
+                    "error: --nodes must be at least 2 (a network needs an edge)\n".into(),
+                ));
             }
             if nodes > 100_000_000 {
                 return Err(Failure::Usage("error: --nodes is limited to 10^8".into()));
@@ -64,9 +66,13 @@ pub fn run(what: GenWhat, output: Option<&Path>) -> CmdResult {
             return write_streamed(output, |w| gen::random(nodes, avg_degree, &s, w));
         }
         GenWhat::Grid { rows, cols, common } => {
-            if rows == 0 || cols == 0 || rows.saturating_mul(cols) > 100_000_000 {
+            if rows == 0
+                || cols == 0
+                || rows.saturating_mul(cols) < 2
+                || rows.saturating_mul(cols) > 100_000_000
+            {
                 return Err(Failure::Usage(
-                    "error: --rows and --cols must be ≥ 1 with rows·cols ≤ 10^8".into(),
+                    "error: --rows and --cols must be ≥ 1 with 2 ≤ rows·cols ≤ 10^8\n".into(),
                 ));
             }
             let s = spec(&common)?;

@@ -128,7 +128,7 @@ pub fn run(path: &Path, json: bool, tol: &Tolerances, quiet: bool) -> CmdResult 
         .max(6);
     o.push_str("\nnode potentials (V)\n");
     for (n, v) in c.nodes.iter().zip(&sol.potentials) {
-        o.push_str(&format!("  {:w$}  {:>14.8e}\n", n.name, v));
+        o.push_str(&format!("  {:w$}  {:>14.8e}\n", n.name, v + 0.0));
     }
     if !c.edges.is_empty() {
         o.push_str(&format!(

@@ -46,10 +46,20 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
     let values = grid(a.start, a.stop, a.points, a.step)
         .map_err(|e| Failure::Usage(format!("error: {e}\n")))?;
     let (c, src) = two_terminal(&l.circuit, &a.p, &a.q, &a.without).map_err(|e| {
-        Failure::Input(format!(
-            "error: {e}\n  = help: name two nodes of the netlist (see `sncircuit check`)\n"
-        ))
+        let help = if e.starts_with("no edge") {
+            "--without takes edge names as listed by `sncircuit check --json`"
+        } else {
+            "name two different nodes of the netlist (see `sncircuit check`)"
+        };
+        Failure::Input(format!("error: {e}\n  = help: {help}\n"))
     })?;
+    let to_stdout =
+        |p: &Option<std::path::PathBuf>| p.as_ref().is_none_or(|p| p.as_os_str() == "-");
+    if a.model_file.as_ref().is_some_and(|f| f.as_os_str() == "-") && to_stdout(&a.output) {
+        return Err(Failure::Usage(
+            "error: --model-file - and the CSV would both go to standard output\n  = help: give -o FILE for the CSV\n".into(),
+        ));
+    }
     let mut record = Vec::new();
     for n in &a.nodes {
         match c.node(n) {
@@ -105,6 +115,7 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
             );
         }
     }
+    let mut model_stdout: Option<String> = None;
     if let Some(name) = &a.emit_model {
         if folded {
             eprint!("{msg}");
@@ -132,13 +143,21 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
             .model_file
             .clone()
             .unwrap_or_else(|| format!("{name}.model").into());
-        write_atomic(&file, card.as_bytes())?;
-        let _ = writeln!(
-            msg,
-            "wrote .model {name} pwl ({} points) to {}",
-            pts.len(),
-            file.display()
-        );
+        if file.as_os_str() == "-" {
+            model_stdout = Some(card);
+        } else {
+            write_atomic(&file, card.as_bytes())?;
+            let _ = writeln!(
+                msg,
+                "wrote .model {name} pwl ({} points) to {}",
+                pts.len(),
+                file.display()
+            );
+        }
+    }
+    emit(a.output.as_deref(), &bytes)?;
+    if let Some(card) = model_stdout {
+        emit(None, card.as_bytes())?;
     }
     if a.json {
         let j = serde_json::json!({
@@ -150,16 +169,22 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
             "max_residual": r.max_residual,
             "arclength": r.arclength,
             "folds": r.folds,
+            "pins": r.first.pins.iter().map(|p| serde_json::json!({
+                "nodes": p.nodes.iter().map(|&i| c.nodes[i].name.clone()).collect::<Vec<_>>(),
+                "reference": c.nodes[p.reference].name.clone(),
+            })).collect::<Vec<_>>(),
             "first_point": r.first,
         });
-        let _ = writeln!(
-            msg,
-            "{}",
+        let text = format!(
+            "{}\n",
             serde_json::to_string_pretty(&j).expect("serialisable")
         );
-    }
-    emit(a.output.as_deref(), &bytes)?;
-    if !quiet || a.json {
+        if to_stdout(&a.output) {
+            eprint!("{text}");
+        } else {
+            emit(None, text.as_bytes())?;
+        }
+    } else if !quiet {
         eprint!("{msg}");
     }
     Ok(())

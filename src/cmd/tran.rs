@@ -158,7 +158,8 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     let csv = to_csv(c, &record, &r);
     let summary = summarize(c, &a, &r, tstart, tstop, how);
     emit(a.output.as_deref(), &csv)?;
-    match (&a.json, a.output.is_some()) {
+    let to_file = a.output.as_ref().is_some_and(|p| p.as_os_str() != "-");
+    match (&a.json, to_file) {
         (true, true) => emit(None, summary.1.as_bytes())?,
         (true, false) => eprint!("{}", summary.1),
         _ => {
@@ -264,7 +265,7 @@ fn summarize(
         let _ = writeln!(
             s,
             "    {:>14.8} {{{}{}}}",
-            k.value,
+            k.value + 0.0,
             names.join(", "),
             if k.nodes.len() > 12 { ", …" } else { "" }
         );
@@ -290,7 +291,7 @@ fn summarize(
             .nodes
             .iter()
             .zip(&r.final_potentials)
-            .map(|(n, v)| format!("{}={:.8}", n.name, v))
+            .map(|(n, v)| format!("{}={:.8}", n.name, v + 0.0))
             .collect();
         let _ = writeln!(s, "  final: {}", fp.join(" "));
     }

@@ -1065,10 +1065,10 @@ impl<'a> Elab<'a> {
             if known.contains(&name) {
                 return Err(Diagnostic::error(
                     codes::BAD_OPTION,
-                    format!("option `{name}` needs a value"),
+                    format!("option `{name}` needs a numeric value"),
                 )
                 .at(o.name.span)
-                .help(format!("write .options {name}=value")));
+                .help(format!("write .options {name}=number")));
             }
             self.push(
                 Diagnostic::warning(
@@ -1082,16 +1082,16 @@ impl<'a> Elab<'a> {
         let v = self.constant(vexpr, &format!("option `{name}`"))?;
         let d = Options::default();
         let default = match name {
-            "reltol" => d.reltol.to_string(),
-            "abstol" => d.abstol.to_string(),
-            "vntol" => d.vntol.to_string(),
-            "chgtol" => d.chgtol.to_string(),
-            "cluster_tol" => d.cluster_tol.to_string(),
-            "gmin" => d.gmin.to_string(),
+            "reltol" => crate::family::num(d.reltol),
+            "abstol" => crate::family::num(d.abstol),
+            "vntol" => crate::family::num(d.vntol),
+            "chgtol" => crate::family::num(d.chgtol),
+            "cluster_tol" => crate::family::num(d.cluster_tol),
+            "gmin" => crate::family::num(d.gmin),
             "itl1" => d.itl1.to_string(),
             "itl4" => d.itl4.to_string(),
-            "trtol" => d.trtol.to_string(),
-            _ => d.divergence.to_string(),
+            "trtol" => crate::family::num(d.trtol),
+            _ => crate::family::num(d.divergence),
         };
         let bad = |what: &str| {
             Diagnostic::error(
@@ -1101,7 +1101,7 @@ impl<'a> Elab<'a> {
             .at(vexpr.span)
             .label("out of range")
             .help(format!(
-                "give a value {what}, or leave it out for the default {default}"
+                "the value must be {what}; leave the option out for the default {default}"
             ))
         };
         let opts = &mut self.circuit.options;

@@ -269,8 +269,13 @@ impl<'a, W: Write + ?Sized> Writer<'a, W> {
     }
 
     fn trailer(&mut self, names: &dyn Fn(usize) -> String, n: usize) -> io::Result<()> {
+        // Distinct nodes: two grounded sources on one node would form a loop.
+        let mut used = HashSet::new();
         for s in 0..self.spec.sources.min(n) {
-            let node = self.rng.random_range(0..n);
+            let mut node = self.rng.random_range(0..n);
+            while !used.insert(node) {
+                node = self.rng.random_range(0..n);
+            }
             let v = r4(self.rng.random_range(-10.0..10.0));
             writeln!(self.out, "Vs{} {} 0 DC {v}", s + 1, names(node))?;
         }

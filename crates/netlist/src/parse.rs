@@ -916,7 +916,16 @@ impl Parser {
                     let w = extra.word().map(str::to_ascii_lowercase);
                     if matches!(
                         w.as_deref(),
-                        Some("ac" | "pulse" | "sin" | "pwl" | "exp" | "sffm" | "am")
+                        Some(
+                            "ac" | "pulse"
+                                | "sin"
+                                | "pwl"
+                                | "exp"
+                                | "sffm"
+                                | "am"
+                                | "trnoise"
+                                | "trrandom"
+                        )
                     ) {
                         return Err(Diagnostic::error(
                             codes::UNSUPPORTED_SOURCE,

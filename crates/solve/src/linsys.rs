@@ -7,7 +7,8 @@
 //!   Jacobians (monotone edges);
 //! - sparse LU with partial pivoting (faer, COLAMD) when LLᵀ meets a
 //!   non-positive pivot (negative slopes: indefinite Jacobians);
-//! - Jacobi-preconditioned conjugate gradients for large patterns whose
+//! - conjugate gradients preconditioned by a maximum-weight spanning tree
+//!   (see `TreePrecond`) for large patterns whose
 //!   Cholesky factor would fill in badly (expander-like random graphs); it
 //!   falls back to LU if it meets negative curvature.
 

@@ -149,6 +149,11 @@ pub struct Dc {
     /// Whether the last continuation step converged quickly enough for its
     /// factorisation to be worth reusing at the next one.
     reuse_ok: bool,
+    /// Potentials beyond this bound are not accepted as an operating point
+    /// (`.options divergence`): they mean the equations have no bounded solution.
+    bound: f64,
+    /// Set when a converged iterate was rejected for exceeding `bound`.
+    unbounded: Option<(usize, f64)>,
 }
 
 impl Dc {
@@ -178,6 +183,8 @@ impl Dc {
                 .map(|s| (s.pos.node(), s.neg.node()))
                 .collect(),
             reuse_ok: false,
+            bound: c.options.divergence,
+            unbounded: None,
         })
     }
 
@@ -322,7 +329,7 @@ impl Dc {
         let r = self.run(&none, itl);
         total_iters += r.iterations;
         attempts.push(attempt(strategy, &r, total_iters));
-        if r.converged {
+        if self.accept(&r) {
             return Ok(self.solution(strategy, total_iters, f0, &r, attempts));
         }
         let mut last = r;
@@ -332,7 +339,7 @@ impl Dc {
         let (r, it) = self.gmin_stepping();
         total_iters += it;
         attempts.push(attempt(Strategy::GminStepping, &r, it));
-        if r.converged {
+        if self.accept(&r) {
             return Ok(self.solution(Strategy::GminStepping, total_iters, f0, &r, attempts));
         }
         last = pick(last, r);
@@ -342,7 +349,7 @@ impl Dc {
         let (r, it) = self.source_stepping();
         total_iters += it;
         attempts.push(attempt(Strategy::SourceStepping, &r, it));
-        if r.converged {
+        if self.accept(&r) {
             return Ok(self.solution(Strategy::SourceStepping, total_iters, f0, &r, attempts));
         }
         last = pick(last, r);
@@ -352,15 +359,44 @@ impl Dc {
         let (r, it) = self.pseudo_transient();
         total_iters += it;
         attempts.push(attempt(Strategy::PseudoTransient, &r, it));
-        if r.converged {
+        if self.accept(&r) {
             return Ok(self.solution(Strategy::PseudoTransient, total_iters, f0, &r, attempts));
         }
         last = pick(last, r);
-        Err(DcError::NoConvergence(Box::new(self.failure(
-            &last,
-            attempts,
-            "no DC operating point found",
-        ))))
+        let what = match self.unbounded {
+            Some((n, v)) => format!(
+                "no DC operating point found: the iterations converge only to potentials beyond ±{:e} V (V({}) = {v:e}); the equations may have no bounded solution (e.g. a negative resistance cancelling a positive one)",
+                self.bound, self.node_names[n]
+            ),
+            None => "no DC operating point found".to_string(),
+        };
+        Err(DcError::NoConvergence(Box::new(
+            self.failure(&last, attempts, &what),
+        )))
+    }
+
+    /// A converged run is accepted only if its potentials are bounded.
+    fn accept(&mut self, r: &Report) -> bool {
+        if !r.converged {
+            return false;
+        }
+        let worst = self
+            .work
+            .y
+            .iter()
+            .enumerate()
+            .fold((0usize, 0.0f64), |acc, (k, v)| {
+                if v.abs() > acc.1.abs() {
+                    (k, *v)
+                } else {
+                    acc
+                }
+            });
+        if worst.1.abs() > self.bound {
+            self.unbounded = Some(worst);
+            return false;
+        }
+        true
     }
 
     pub fn failure(&self, r: &Report, attempts: Vec<Attempt>, what: &str) -> Failure {
@@ -407,9 +443,11 @@ impl Dc {
             .filter(|x| x.1 > 0.0)
             .map(|&(k, m)| (self.edge_names[k].clone(), m))
             .collect();
+        let _ = r.residual_abs;
         Failure {
             message,
-            residual_abs: r.residual_abs,
+            // From the same (last) evaluation as the worst nodes.
+            residual_abs: self.work.r.iter().fold(0.0, |a, b| a.max(b.abs())),
             worst_nodes,
             worst_edges,
             attempts,

@@ -567,8 +567,20 @@ fn arclength(
         }
         // Left the range backwards on a branch that never returns.
         if (p_start - p1) * dir > span {
-            break;
+            return Err(stuck(
+                dc,
+                &format!(
+                    "the solution curve turned back at {} and left the range [{p_start}, {p_end}] without reaching {p_end}",
+                    folds.last().map(|f: &Fold| f.value).unwrap_or(p1)
+                ),
+            ));
         }
+    }
+    if (cur_p - p_end) * dir < 0.0 {
+        return Err(stuck(
+            dc,
+            &format!("arclength continuation stopped at {cur_p} after {steps} steps without reaching {p_end}"),
+        ));
     }
     let factorizations = dc.lin_stats().factorizations - f_start;
     Ok(SweepResult {
