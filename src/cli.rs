@@ -229,28 +229,43 @@ impl SolverArg {
 #[derive(Subcommand, Debug)]
 pub enum GenWhat {
     /// Paper Example 1 (six nodes, spanning tree plus dead zones).
+    #[command(
+        after_help = "Examples:\n  sncircuit gen paper-example1 -o example1.cir\n  sncircuit gen paper-example1 --e1-deadzone -o example1-deadzone.cir"
+    )]
     PaperExample1 {
         /// The clustering variant: e1 a dead zone.
         #[arg(long)]
         e1_deadzone: bool,
     },
     /// The paper's cocontent example (three nodes, 3 V between v1 and v3).
+    #[command(after_help = "Example:\n  sncircuit gen paper-cocontent -o cocontent.cir")]
     PaperCocontent,
     /// The paper's section V network (11 nodes, 13 power-law edges).
+    #[command(after_help = "Example:\n  sncircuit gen paper-sec5 -o sec5.cir")]
     PaperSec5,
-    /// A connected random graph.
+    /// A connected random graph: a random recursive tree plus random extra edges.
+    #[command(
+        after_help = "Examples:\n  sncircuit gen random --nodes 10000 --avg-degree 3 --seed 7 -o big.cir\n  sncircuit gen random --nodes 500 --families power,deadzone --sources 2 -o mixed.cir"
+    )]
     Random {
+        /// Number of nodes (≥ 2).
         #[arg(long)]
         nodes: usize,
+        /// Average node degree (edges = nodes·degree/2, at least a spanning tree).
         #[arg(long, default_value_t = 4.0)]
         avg_degree: f64,
         #[command(flatten)]
         common: GenCommon,
     },
     /// A rows × cols grid graph.
+    #[command(
+        after_help = "Example:\n  sncircuit gen grid --rows 100 --cols 100 --families power,linear -o grid.cir"
+    )]
     Grid {
+        /// Number of rows.
         #[arg(long)]
         rows: usize,
+        /// Number of columns.
         #[arg(long)]
         cols: usize,
         #[command(flatten)]

@@ -211,6 +211,12 @@ fn summarize(
         None => r.final_rate <= 1e-6 * (1.0 + scale),
     };
     let drift = r.charge_drift(c);
+    // Σ C·y is invariant only when nothing connects to ground.
+    let conserved = c.vsources.is_empty()
+        && c.isources.is_empty()
+        && c.edges
+            .iter()
+            .all(|e| e.a != sncircuit_model::Term::Ground && e.b != sncircuit_model::Term::Ground);
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -281,10 +287,16 @@ fn summarize(
     );
     let _ = writeln!(
         s,
-        "  charge Σ C·y: {} → {} (drift {:.2e} relative)",
+        "  charge Σ C·y: {} → {} ({} {:.2e} relative{})",
         num(r.charge_initial),
         num(r.charge_final),
-        drift
+        if conserved { "drift" } else { "change" },
+        drift,
+        if conserved {
+            ""
+        } else {
+            "; not conserved: sources or edges to ground exchange charge with ground"
+        }
     );
     if c.nodes.len() <= 12 {
         let fp: Vec<String> = c

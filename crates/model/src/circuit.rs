@@ -268,7 +268,19 @@ impl Circuit {
     pub fn without_edges(&self, names: &[String]) -> Result<Circuit, String> {
         let mut c = self.clone();
         for n in names {
-            let Some(k) = c.edge(n) else {
+            // Exact name, or the name without its element letter (`e14` for `Re14`).
+            let l = n.to_ascii_lowercase();
+            let k = c.edge(n).or_else(|| {
+                let hits: Vec<usize> = c
+                    .edges
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, e)| e.name.get(1..) == Some(l.as_str()))
+                    .map(|(k, _)| k)
+                    .collect();
+                (hits.len() == 1).then(|| hits[0])
+            });
+            let Some(k) = k else {
                 let known: Vec<&str> = self.edges.iter().map(|e| e.name.as_str()).collect();
                 return Err(
                     match sncircuit_netlist::suggest(&n.to_ascii_lowercase(), &known) {

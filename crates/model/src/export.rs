@@ -127,6 +127,16 @@ pub fn to_ngspice(c: &Circuit, opts: &ExportOptions) -> String {
         let _ = writeln!(out, ".ic {}", chunk.join(" "));
     }
     let o = &c.options;
+    if c.components().iter().any(|k| !k.grounded) {
+        // ngspice's DC matrix is singular without a path to ground; a 1e12 Ω
+        // shunt per node pins the floating potentials and changes the rest
+        // negligibly (with 1 F nodes its time constant is 1e12 s).
+        let _ = writeln!(
+            out,
+            "* some nodes have no DC path to ground: ngspice needs rshunt to solve them at DC"
+        );
+        let _ = writeln!(out, ".options rshunt=1e12");
+    }
     let _ = writeln!(
         out,
         ".options reltol={} abstol={} vntol={} gmin={} itl1={} itl4={} trtol={} chgtol={}",

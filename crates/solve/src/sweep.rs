@@ -689,9 +689,13 @@ pub fn grid(
     if n == 1 {
         return Ok(vec![start]);
     }
-    Ok((0..n)
-        .map(|k| start + (stop - start) * k as f64 / (n - 1) as f64)
-        .collect())
+    let h = (stop - start).abs() / (n - 1) as f64;
+    let mut v: Vec<f64> = (0..n)
+        .map(|k| tidy(start + (stop - start) * k as f64 / (n - 1) as f64, h))
+        .collect();
+    v[0] = start;
+    v[n - 1] = stop;
+    Ok(v)
 }
 
 /// Chooses a strategy label for points of a sweep.

@@ -27,7 +27,7 @@ pub struct TranSpec {
     pub tstop: f64,
     /// Output interval.
     pub tstep: f64,
-    /// Largest internal step (default (tstop − 0)/50).
+    /// Largest internal step (default: the smaller of tstep and (tstop − tstart)/50, as SPICE).
     pub tmax: Option<f64>,
     /// Initial potential of every node.
     pub initial: Vec<f64>,
@@ -139,7 +139,12 @@ pub fn transient(
         vhat: vec![0.0; sys.nedges()],
     };
     let span = spec.tstop;
-    let tmax = spec.tmax.unwrap_or(span / 50.0).min(span).max(1e-300);
+    // SPICE's default: the smaller of tstep and (tstop − tstart)/50.
+    let tmax = spec
+        .tmax
+        .unwrap_or_else(|| spec.tstep.min((spec.tstop - spec.tstart) / 50.0))
+        .min(span)
+        .max(1e-300);
     let hmin = 1e-14 * span.max(1e-300);
     let cap: Vec<f64> = sys.cap.clone();
     let opts = HybridOpts {
@@ -207,6 +212,10 @@ pub fn transient(
     let mut last_rate = f64::INFINITY;
     let mut ypred = vec![0.0; nn];
     let mut xpred = vec![0.0; n];
+    // SPICE's trtol (default 7) is "the factor by which SPICE overestimates
+    // the actual truncation error". The Milne estimate used here is not
+    // inflated, so the allowed error is trtol/7 times the tolerance.
+    let trfac = o.trtol / 7.0;
     let f0 = w.lin.stats.factorizations;
     let mut vbuf = vec![0.0; sys.nedges()];
     let mut l_old = energy(&sys, &edges, &y, &mut vbuf);
@@ -314,7 +323,7 @@ pub fn transient(
             }
             let lte = ratio * (st.x[k] - xpred[k]).abs();
             let tolk = tol.reltol * st.x[k].abs().max(xn[k].abs()) + tol.vntol;
-            q = q.max(lte / (o.trtol * tolk));
+            q = q.max(lte / (trfac * tolk));
         }
         if hist.len() < 2 {
             // First step: no predictor information yet; accept and grow carefully.
@@ -357,7 +366,9 @@ pub fn transient(
         stats.accepted += 1;
         stats.smallest_step = stats.smallest_step.min(h);
         stats.largest_step = stats.largest_step.max(h);
-        // Outputs inside (t, t_new].
+        let bound = c.options.divergence;
+        let diverged = y_new.iter().any(|v| !(v.abs() <= bound));
+        // Outputs inside (t, t_new] (up to the divergence bound).
         if spec.every_step {
             times.push(t_new);
             rows.push(record(&y_new));
@@ -375,6 +386,9 @@ pub fn transient(
                 interpolate(&pts, to, &mut xo);
                 let mut yo = vec![0.0; nn];
                 sys.potentials(&xo, &mut yo);
+                if diverged && yo.iter().any(|v| !(v.abs() <= bound)) {
+                    break;
+                }
                 if to >= spec.tstart {
                     times.push(to);
                     rows.push(record(&yo));
