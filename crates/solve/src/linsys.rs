@@ -183,9 +183,13 @@ pub struct LinSolver {
     pub stats: LinStats,
 }
 
-/// Fill ratio beyond which `Auto` uses CG.
-const FILL_LIMIT: f64 = 25.0;
-/// Factor size beyond which `Auto` uses CG.
+/// `Auto` uses CG when the Cholesky factor would have more than FILL_LIMIT
+/// times the matrix's entries and at least FILL_MIN entries (measured on
+/// random power-law graphs: at 10⁴ nodes, fill 68, one numeric Cholesky
+/// costs as much as ~10 tree-preconditioned CG solves), or more than
+/// FACTOR_LIMIT entries in any case.
+const FILL_LIMIT: f64 = 20.0;
+const FILL_MIN: usize = 500_000;
 const FACTOR_LIMIT: usize = 30_000_000;
 
 impl LinSolver {
@@ -223,8 +227,7 @@ impl LinSolver {
         let len = symbolic.len_val();
         s.stats.factor_nnz = len;
         if choice == BackendChoice::Auto
-            && (len as f64 > FILL_LIMIT * p.nnz() as f64 && len > FACTOR_LIMIT / 10
-                || len > FACTOR_LIMIT)
+            && (len as f64 > FILL_LIMIT * p.nnz() as f64 && len > FILL_MIN || len > FACTOR_LIMIT)
         {
             s.backend = Backend::Cg;
             s.current = Backend::Cg;

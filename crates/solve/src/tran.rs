@@ -16,7 +16,7 @@
 //! sharp check on the integrator.
 
 use crate::linsys::{BackendChoice, LinError, LinSolver};
-use crate::newton::{hybrid, Edges, Extra, HybridOpts, State, Tol, Work};
+use crate::newton::{cocontent_newton, hybrid, Edges, Extra, HybridOpts, State, Tol, Work};
 use crate::system::{System, SystemError};
 use sncircuit_model::Circuit;
 
@@ -273,11 +273,25 @@ pub fn transient(
             sys.tensions(&ypred, &mut v);
             st.vhat.copy_from_slice(&v);
         }
-        let r = hybrid(&sys, &edges, &mut st, &extra, &tol, opts, &mut w);
+        let predicted = st.clone();
+        let mut r = hybrid(&sys, &edges, &mut st, &extra, &tol, opts, &mut w);
         stats.newton_iterations += r.iterations;
+        if !r.converged && edges.all_monotone {
+            // On monotone networks the implicit step minimises the convex
+            // Φ(x) + ‖x − history‖²_C/(2hβ): the cocontent Newton iteration
+            // (exact line search) converges from the predictor; then polish.
+            st = predicted;
+            let rc = cocontent_newton(&sys, &edges, &mut st, &extra, &tol, 30, &mut w);
+            stats.newton_iterations += rc.iterations;
+            r = hybrid(&sys, &edges, &mut st, &extra, &tol, opts, &mut w);
+            stats.newton_iterations += r.iterations;
+        }
         if !r.converged {
             st = save;
             stats.rejected += 1;
+            if crate::newton::debug() {
+                eprintln!("reject newton at t={t:.6} h={h:.3e}");
+            }
             fails_in_row += 1;
             h *= 0.125;
             if h < hmin || fails_in_row > 40 {
@@ -332,6 +346,9 @@ pub fn transient(
         if q > 1.0 {
             st = save;
             stats.rejected += 1;
+            if crate::newton::debug() {
+                eprintln!("reject lte at t={t:.6} h={h:.3e}");
+            }
             let fac = (0.9 * q.powf(-1.0 / (order as f64 + 1.0))).clamp(0.1, 0.9);
             h *= fac;
             if h < hmin {
@@ -355,6 +372,9 @@ pub fn transient(
         if order == 2 && l_new > l_old + allow {
             st = save;
             stats.rejected += 1;
+            if crate::newton::debug() {
+                eprintln!("reject energy at t={t:.6} h={h:.3e}");
+            }
             bdf1_left = 3;
             continue;
         }
