@@ -964,3 +964,56 @@ fn failed_runs_leave_no_output_file() {
     assert_eq!(listing(d), vec!["out.csv".to_string()]);
     assert!(temp_files(d).is_empty());
 }
+
+/// Outputs to something that is not a regular file are written in place: a
+/// rename over a FIFO (or, as root, over `/dev/null`) would replace the node
+/// with a regular file. A FIFO stands in for the device here, so a regression
+/// cannot break the machine's `/dev/null`. Symlinks survive too: their target
+/// is replaced, including a dangling link's.
+#[test]
+#[cfg(unix)]
+fn outputs_to_fifos_and_symlinks_keep_the_node() {
+    use std::os::unix::fs::FileTypeExt;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let fifo = d.join("pipe");
+    let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+    if made.map(|s| s.success()).unwrap_or(false) {
+        let f2 = fifo.clone();
+        let reader = std::thread::spawn(move || std::fs::read_to_string(f2).unwrap());
+        run_in(d, &["gen", "paper-sec5", "-o", "pipe"]).ok();
+        let text = reader.join().unwrap();
+        assert!(text.contains("finite-time"), "{text}");
+        let ft = std::fs::symlink_metadata(&fifo).unwrap().file_type();
+        assert!(ft.is_fifo(), "the FIFO was replaced by {ft:?}");
+        // The streamed writer of `gen random` takes the same path.
+        let f2 = fifo.clone();
+        let reader = std::thread::spawn(move || std::fs::read_to_string(f2).unwrap());
+        run_in(d, &["gen", "random", "--nodes", "50", "-o", "pipe"]).ok();
+        assert!(reader.join().unwrap().contains(".end"));
+        assert!(std::fs::symlink_metadata(&fifo)
+            .unwrap()
+            .file_type()
+            .is_fifo());
+    } else {
+        eprintln!("skipping the FIFO half: mkfifo is not available");
+    }
+
+    std::fs::write(d.join("real.cir"), "old\n").unwrap();
+    std::os::unix::fs::symlink("real.cir", d.join("link.cir")).unwrap();
+    std::os::unix::fs::symlink("new.cir", d.join("dangling.cir")).unwrap();
+    run_in(d, &["gen", "paper-sec5", "-o", "link.cir"]).ok();
+    run_in(d, &["gen", "paper-cocontent", "-o", "dangling.cir"]).ok();
+    for (link, target) in [("link.cir", "real.cir"), ("dangling.cir", "new.cir")] {
+        let m = std::fs::symlink_metadata(d.join(link)).unwrap();
+        assert!(m.file_type().is_symlink(), "{link} was replaced");
+        assert_eq!(std::fs::read_link(d.join(link)).unwrap(), Path::new(target));
+        let text = std::fs::read_to_string(d.join(target)).unwrap();
+        assert!(text.contains(".end"), "{target}: {text}");
+    }
+    assert!(temp_files(d).is_empty());
+    // A directory is refused with exit 2, not renamed over.
+    run_in(d, &["gen", "paper-sec5", "-o", "."])
+        .code(2)
+        .stderr_has("directory");
+}

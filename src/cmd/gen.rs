@@ -82,34 +82,13 @@ pub fn run(what: GenWhat, output: Option<&Path>) -> CmdResult {
     crate::out::emit(output, &text)
 }
 
-/// Streams a large netlist to a temporary file (renamed at the end) or stdout.
+/// Streams a large netlist to a file (see [`crate::out::write_with`]) or stdout.
 fn write_streamed(
     output: Option<&Path>,
     f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> CmdResult {
     match output {
-        Some(p) if p.as_os_str() != "-" => {
-            let dir = p
-                .parent()
-                .filter(|d| !d.as_os_str().is_empty())
-                .unwrap_or(Path::new("."));
-            let tmp = dir.join(format!(
-                ".{}.{}.tmp",
-                p.file_name().unwrap_or_default().to_string_lossy(),
-                std::process::id()
-            ));
-            let res = (|| -> std::io::Result<()> {
-                let file = std::fs::File::create(&tmp)?;
-                let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
-                f(&mut w)?;
-                w.flush()?;
-                std::fs::rename(&tmp, p)
-            })();
-            res.map_err(|e| {
-                let _ = std::fs::remove_file(&tmp);
-                Failure::Input(format!("error: cannot write `{}`: {e}", p.display()))
-            })
-        }
+        Some(p) if p.as_os_str() != "-" => crate::out::write_with(p, f),
         _ => {
             let so = std::io::stdout();
             let mut w = std::io::BufWriter::with_capacity(1 << 20, so.lock());
