@@ -273,10 +273,11 @@ pub fn transient(
             sys.tensions(&ypred, &mut v);
             st.vhat.copy_from_slice(&v);
         }
-        let predicted = st.clone();
+        // Only the cocontent fallback below needs the predictor kept.
+        let predicted = edges.all_monotone.then(|| st.clone());
         let mut r = hybrid(&sys, &edges, &mut st, &extra, &tol, opts, &mut w);
         stats.newton_iterations += r.iterations;
-        if !r.converged && edges.all_monotone {
+        if let (false, Some(predicted)) = (r.converged, predicted) {
             // On monotone networks the implicit step minimises the convex
             // Φ(x) + ‖x − history‖²_C/(2hβ): the cocontent Newton iteration
             // (exact line search) converges from the predictor; then polish.
