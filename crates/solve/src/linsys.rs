@@ -252,6 +252,13 @@ impl LinSolver {
         &self.pattern
     }
 
+    /// Whether solving with an old factorisation saves work over a fresh
+    /// one: true for the direct backends, false for CG (its cost is the
+    /// iterations, whichever matrix they run on).
+    pub fn reuse_pays(&self) -> bool {
+        self.backend != Backend::Cg
+    }
+
     /// The backend used by the last factorisation.
     pub fn current_backend(&self) -> Backend {
         self.current

@@ -88,7 +88,12 @@ impl Edges {
             funcs,
             cc,
             all_monotone,
-            vfloor: (1e-3 * tol.vntol).max(1e-300),
+            // 10⁻⁶·vntol: small enough that the capped slope does not slow
+            // Newton on edges whose tension settles near 10⁻¹² V (a cap at
+            // 10⁻³·vntol cost 2× the iterations on 3·10⁴-node sweeps), large
+            // enough to keep the Jacobian's conductances within ~10¹⁰ of
+            // each other for α ≥ 0.2.
+            vfloor: (1e-6 * tol.vntol).max(1e-300),
             g_ref,
         }
     }
@@ -400,26 +405,58 @@ fn residual_ok(tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64]) -> bool {
 /// `reltol·max(|i|, I_node) + abstol` since the previous evaluation, where
 /// I_node is the total current at the less busy end of the edge (an edge
 /// carrying a tiny current is settled when its change is negligible for the
-/// KCL of its nodes). Updates `iprev`.
-fn currents_settled(sys: &System, tol: &Tol, w: &mut Work) -> bool {
+/// KCL of its nodes). A change no larger than what one rounding error of the
+/// edge's tension would cause, |ψ(v ± δv) − ψ(v)| with δv = 8ε·(|y_a| + |y_b|)
+/// the rounding error of a tension computed from node potentials, also counts
+/// as settled: the potentials cannot determine the current more finely.
+/// (A power-law edge with α = 0.3 and w = 3 carries 10⁻⁴ A at 10⁻¹⁴ V; in a
+/// network at a few volts its current is fixed only to about 10⁻⁴ A, and
+/// demanding more made Newton creep for dozens of iterations on sweeps of
+/// large random networks.) Updates `iprev`.
+fn currents_settled(sys: &System, edges: &Edges, tol: &Tol, vhat: &[f64], w: &mut Work) -> bool {
     let mut ok = true;
     for k in 0..w.i.len() {
         let (a, b) = (w.i[k], w.iprev[k]);
-        let d = (a - b).abs();
-        if d > tol.reltol * a.abs().max(b.abs()) + tol.abstol {
-            let (va, vb) = sys_edge_vars(sys, k);
-            let node = match (va, vb) {
-                (Some(x), Some(y)) => w.scale[x].min(w.scale[y]),
-                (Some(x), None) | (None, Some(x)) => w.scale[x],
-                (None, None) => 0.0,
-            };
-            if d > tol.reltol * node + tol.abstol {
-                ok = false;
-            }
-        }
         w.iprev[k] = a;
+        let d = (a - b).abs();
+        if !ok || d <= tol.reltol * a.abs().max(b.abs()) + tol.abstol {
+            continue;
+        }
+        let (va, vb) = sys_edge_vars(sys, k);
+        let node = match (va, vb) {
+            (Some(x), Some(y)) => w.scale[x].min(w.scale[y]),
+            (Some(x), None) | (None, Some(x)) => w.scale[x],
+            (None, None) => 0.0,
+        };
+        if d <= tol.reltol * node + tol.abstol {
+            continue;
+        }
+        let at = if edges.cc[k] { vhat[k] } else { w.v[k] };
+        let dv = rounding(sys, &w.y, k);
+        let f = &edges.funcs[k];
+        let i0 = f.eval(at);
+        let res = (f.eval(at + dv) - i0).abs().max((f.eval(at - dv) - i0).abs());
+        if d <= res {
+            continue;
+        }
+        if debug() {
+            eprintln!(
+                "  unsettled edge {k}: i {a:e} prev {b:e} node scale {node:e} v {:e} resolution {res:e}",
+                w.v[k]
+            );
+        }
+        ok = false;
     }
     ok
+}
+
+/// Rounding error of edge k's tension computed from the potentials y.
+#[inline]
+fn rounding(sys: &System, y: &[f64], k: usize) -> f64 {
+    let (na, nb) = sys.edge_nodes(k);
+    let a = na.map(|n| y[n].abs()).unwrap_or(0.0);
+    let b = nb.map(|n| y[n].abs()).unwrap_or(0.0);
+    8.0 * f64::EPSILON * (a + b)
 }
 
 /// Options of one hybrid Newton run.
@@ -451,7 +488,10 @@ pub fn hybrid(
     let f0 = w.lin.stats.factorizations;
     let mut lambda = tol.gmin.max(1e-300);
     let mut prev_norm = f64::INFINITY;
-    let mut use_old_factor = opts.reuse && w.factored;
+    // With CG a chord step costs as much as a Newton step (the solve
+    // dominates and the preconditioner is cheap to rebuild): never reuse.
+    let reuse = opts.reuse && w.lin.reuse_pays();
+    let mut use_old_factor = reuse && w.factored;
     let mut last_step_small = opts.min_iter == 0;
     for iter in 0..=opts.max_iter {
         if let Some(b) = evaluate(sys, edges, st, extra, w) {
@@ -459,7 +499,13 @@ pub fn hybrid(
             break;
         }
         let settled =
-            !opts.current_test || currents_settled(sys, tol, w) || iter == 0 && opts.min_iter == 0;
+            !opts.current_test || currents_settled(sys, edges, tol, &st.vhat, w) || iter == 0 && opts.min_iter == 0;
+        if debug() {
+            eprintln!(
+                "  conv: step_small {last_step_small} settled {settled} residual_ok {}",
+                residual_ok(tol, edges, w, &st.vhat)
+            );
+        }
         if last_step_small
             && settled
             && iter >= opts.min_iter
@@ -504,12 +550,16 @@ pub fn hybrid(
                 use_old_factor = false;
                 continue;
             }
-            // Backtracking line search on the weighted residual.
+            // Backtracking line search on the weighted residual. A chord
+            // step (old factorisation) gets only the full step: when it does
+            // not decrease the merit, a fresh Jacobian is cheaper than a
+            // search along a direction that is often not a descent direction.
+            let chord = use_old_factor && attempt == 0;
             let tiny = 1e-6 * (w.r.len() + w.v.len()) as f64;
             let mut t = 1.0;
             let mut best: Option<(f64, f64)> = None;
             let mut found = false;
-            for _ in 0..12 {
+            for _ in 0..if chord { 1 } else { 12 } {
                 let m = trial(sys, edges, st, extra, &wt, t, w);
                 if debug() {
                     eprintln!("   t={t:e} merit {m:.3e}");
@@ -523,7 +573,7 @@ pub fn hybrid(
                 }
                 t *= 0.5;
             }
-            if !found {
+            if !found && !chord {
                 if let Some((bt, bm)) = best {
                     if bm < m0 {
                         t = bt;
@@ -538,7 +588,7 @@ pub fn hybrid(
                 last_step_small = step.0;
                 let norm = step.1;
                 // Chord steps only while they contract quickly.
-                use_old_factor = opts.reuse && t == 1.0 && norm < 0.25 * prev_norm;
+                use_old_factor = reuse && t == 1.0 && norm < 0.25 * prev_norm;
                 prev_norm = norm;
                 if t == 1.0 {
                     lambda = (lambda * 0.01).max(tol.gmin.max(1e-300));
@@ -676,7 +726,7 @@ pub fn cocontent_newton(
             rep.nonfinite_edge = Some(b);
             break;
         }
-        let settled = currents_settled(sys, tol, w);
+        let settled = currents_settled(sys, &consistent, tol, &st.vhat, w);
         if it > 0 && moved_small && settled && residual_ok(tol, &consistent, w, &st.vhat) {
             rep.converged = true;
             break;
