@@ -636,6 +636,78 @@ impl Dc {
 
     /// Continuation step: from the current (converged) state, move the
     /// parameter to `value` with a tangent predictor and correct.
+    /// A continuation step from a polynomial predictor: `x` and `i` are the
+    /// unknowns and edge currents extrapolated from earlier points (free:
+    /// no linear solve). Current-controlled edges start at v̂ = ψ⁻¹(i): their
+    /// currents, not their tensions, are smooth in the parameter. The guess
+    /// is used when its merit beats the last solution's; otherwise this is
+    /// [`Dc::continue_to`] (tangent predictor).
+    pub fn continue_from(
+        &mut self,
+        p: SweepParam,
+        value: f64,
+        x: &[f64],
+        i: &[f64],
+        max_iter: usize,
+    ) -> Report {
+        let p0 = self.sys.param(p);
+        self.sys.set_param(p, value);
+        if self.zero_is_exact() {
+            self.sys.set_param(p, p0);
+            return self.continue_to(p, value, max_iter);
+        }
+        let none = Extra::default();
+        let old = self.state.clone();
+        let mo = crate::newton::merit_at(
+            &self.sys,
+            &self.edges,
+            &mut self.state,
+            &none,
+            &self.tol,
+            &mut self.work,
+        );
+        self.state.x.copy_from_slice(x);
+        for k in 0..self.sys.nedges() {
+            if self.edges.cc[k] {
+                if let Some(vh) = self.edges.funcs[k].inverse(i[k]).filter(|v| v.is_finite()) {
+                    self.state.vhat[k] = vh;
+                }
+            }
+        }
+        let mg = crate::newton::merit_at(
+            &self.sys,
+            &self.edges,
+            &mut self.state,
+            &none,
+            &self.tol,
+            &mut self.work,
+        );
+        if crate::newton::debug() {
+            eprintln!("extrapolated predictor: merit {mg:.3e} (last solution {mo:.3e})");
+        }
+        if !(mg < mo) {
+            self.state = old;
+            self.sys.set_param(p, p0);
+            return self.continue_to(p, value, max_iter);
+        }
+        let r = hybrid(
+            &self.sys,
+            &self.edges,
+            &mut self.state,
+            &none,
+            &self.tol,
+            HybridOpts {
+                max_iter: max_iter.max(1),
+                reuse: self.reuse_ok,
+                min_iter: 1,
+                current_test: true,
+            },
+            &mut self.work,
+        );
+        self.reuse_ok = r.converged && r.iterations <= 3;
+        r
+    }
+
     pub fn continue_to(&mut self, p: SweepParam, value: f64, max_iter: usize) -> Report {
         let p0 = self.sys.param(p);
         let none = Extra::default();

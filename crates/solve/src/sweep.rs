@@ -190,16 +190,28 @@ fn natural(
         first.iterations,
         first.factorizations,
     ));
+    // The last converged points (value, unknowns, edge currents) for the
+    // polynomial predictor.
+    let mut hist: Vec<(f64, Vec<f64>, Vec<f64>)> = Vec::with_capacity(3);
+    let mut gx = vec![0.0; dc.sys.nvar];
+    let mut gi = vec![0.0; dc.sys.nedges()];
+    push_history(&mut hist, spec.values[0], dc);
     for j in 1..spec.values.len() {
         let target = spec.values[j];
         let f0 = dc.lin_stats().factorizations;
         let good = dc.state.clone();
         let from = dc.sys.param(spec.param);
-        let r = dc.continue_to(spec.param, target, 12);
+        let r = if hist.len() >= 2 {
+            extrapolate(&hist, target, &mut gx, &mut gi);
+            dc.continue_from(spec.param, target, &gx, &gi, 12)
+        } else {
+            dc.continue_to(spec.param, target, 12)
+        };
         let mut iters = r.iterations;
         let mut rep = r;
         if !rep.converged {
             refined += 1;
+            hist.clear();
             // The full strategy chain at the target from the last good point
             // (cocontent Newton converges from anywhere on monotone networks).
             dc.state = good.clone();
@@ -243,6 +255,7 @@ fn natural(
             );
         }
         points.push(record_point(c, dc, spec, target, 0, iters, facts));
+        push_history(&mut hist, target, dc);
     }
     let factorizations = dc.lin_stats().factorizations - f_start;
     Ok(SweepResult {
@@ -255,6 +268,44 @@ fn natural(
         first,
         max_residual: max_res,
     })
+}
+
+/// Records the converged point just evaluated by `record_point` (its
+/// currents are in `dc.work.i`); keeps the last three.
+fn push_history(hist: &mut Vec<(f64, Vec<f64>, Vec<f64>)>, value: f64, dc: &Dc) {
+    if hist.len() == 3 {
+        let mut old = hist.remove(0);
+        old.0 = value;
+        old.1.copy_from_slice(&dc.state.x);
+        old.2.copy_from_slice(&dc.work.i);
+        hist.push(old);
+    } else {
+        hist.push((value, dc.state.x.clone(), dc.work.i.clone()));
+    }
+}
+
+/// Lagrange extrapolation of the unknowns and currents to `at` through the
+/// points of `hist` (quadratic with three points: error O(h³) where the
+/// solution is smooth in the parameter, against O(h²) for the tangent).
+fn extrapolate(hist: &[(f64, Vec<f64>, Vec<f64>)], at: f64, x: &mut [f64], i: &mut [f64]) {
+    let wts: Vec<f64> = (0..hist.len())
+        .map(|j| {
+            (0..hist.len())
+                .filter(|&m| m != j)
+                .map(|m| (at - hist[m].0) / (hist[j].0 - hist[m].0))
+                .product()
+        })
+        .collect();
+    x.iter_mut().for_each(|v| *v = 0.0);
+    i.iter_mut().for_each(|v| *v = 0.0);
+    for (h, wj) in hist.iter().zip(&wts) {
+        for (a, b) in x.iter_mut().zip(&h.1) {
+            *a += wj * b;
+        }
+        for (a, b) in i.iter_mut().zip(&h.2) {
+            *a += wj * b;
+        }
+    }
 }
 
 /// Reaches `to` from a converged point at `from` by halving the step.
