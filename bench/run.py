@@ -30,9 +30,9 @@ timeout); --table merges their result files into one table.
 Usage: python3 bench/run.py [--sizes 10000,100000] [--timeout 600]
                             [--families power] [--ref-reltol 1e-10]
                             [--tran-ref-reltol R | --no-tran-ref]
-                            [--peer both|none|only] [--out bench/out]
+                            [--peer both|none|only] [--tasks op,sweep,tran] [--out bench/out]
        python3 bench/run.py --table bench/out/results-*.json
-Writes bench/out/results-FAMILIES-SIZES[-PEER].json and prints a Markdown table.
+Writes bench/out/results-FAMILIES-SIZES[-PEER][-TASKS].json and prints a Markdown table.
 """
 
 import argparse
@@ -138,7 +138,7 @@ def bench_size(n, args, work):
     # ---------- op ----------
     r = {}
     ref = None
-    if ours:
+    if ours and "op" in args.tasks:
         dt, mb, rc, out, err = sn(["op", deck, "--json"])
         op = json.loads(out)
         pot = dict(op["nodes"])
@@ -149,7 +149,7 @@ def bench_size(n, args, work):
                           "factorizations": op["solution"]["factorizations"],
                           "strategy": op["solution"]["strategy"],
                           "max_error": max(abs(pot[s] - ref[s]) for s in sample) / scale}
-    for linz in ([lin, None] if lin else [None]) if peer else []:
+    for linz in ([lin, None] if lin else [None]) if peer and "op" in args.tasks else []:
         ngd = os.path.join(work, f"op{n}-{linz}.cir")
         ctl = ".control\nop\nprint " + " ".join(f"v({s})" for s in sample) + "\n.endc"
         ngspice_deck(deck, ngd, ctl, linz)
@@ -170,7 +170,7 @@ def bench_size(n, args, work):
     # ---------- sweep (Algorithm 1) ----------
     r = {}
     mref = None
-    if ours:
+    if ours and "sweep" in args.tasks:
         csv = os.path.join(work, f"sw{n}.csv")
         dt, mb, rc, out, err = sn(["dc", "sweep", "n1", q, "-10", "10", "--points", "201", deck, "-o", csv, "--json"])
         js = json.loads(out)
@@ -184,7 +184,7 @@ def bench_size(n, args, work):
                           "iterations_per_point": js["iterations_per_point"],
                           "factorizations_per_point": js["factorizations_per_point"],
                           "max_error": max(abs(m - mref[round(z, 9)]) for z, m in rows) / mscale}
-    if peer:
+    if peer and "sweep" in args.tasks:
         ngd = os.path.join(work, f"sw{n}-ng.cir")
         data = os.path.join(work, f"sw{n}-ng.dat")
         ctl = f".control\ndc vsweep -10 10 0.1\nwrdata {data} i(vsweep)\n.endc"
@@ -192,7 +192,7 @@ def bench_size(n, args, work):
         text = re.sub(r"^\.(tran|ic) .*$", "", open(ngd).read(), flags=re.M)
         text = text.replace("\n.control", f"\nvsweep n1 {q} DC 0\n.control", 1)
         open(ngd, "w").write(text)
-        if res["op"]["ngspice"]["status"] == "timeout":
+        if res["op"].get("ngspice", {}).get("status") == "timeout":
             # Every .dc point is an operating point warm-started from the
             # last one, the first from scratch: the sweep cannot take less
             # than the op that already timed out. Report that bound instead
@@ -215,7 +215,7 @@ def bench_size(n, args, work):
     r = {}
     rref = None
     nodes = ",".join(sample)
-    if ours:
+    if ours and "tran" in args.tasks:
         csv = os.path.join(work, f"tr{n}.csv")
         dt, mb, rc, out, err = sn(["tran", deck, "--nodes", nodes, "-o", csv, "--json"])
         js = json.loads(out)
@@ -229,7 +229,7 @@ def bench_size(n, args, work):
             tscale = max(abs(x) for row in rref for x in row[1:])
             r["sncircuit"]["max_error"] = max(abs(a - b) for ra, rb in zip(rows, rref)
                                               for a, b in zip(ra[1:], rb[1:])) / tscale
-    if peer:
+    if peer and "tran" in args.tasks:
         ngd = os.path.join(work, f"tr{n}-ng.cir")
         data = os.path.join(work, f"tr{n}-ng.dat")
         ctl = (f".control\ntran 0.1 10 uic\nlinearize {' '.join(f'v({s})' for s in sample)}\n"
@@ -302,6 +302,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", default="10000,100000")
     ap.add_argument("--timeout", type=float, default=600)
+    ap.add_argument("--tasks", default="op,sweep,tran", type=lambda v: v.split(","),
+                    help="comma-separated subset of op,sweep,tran to run")
     ap.add_argument("--families", default="power")
     ap.add_argument("--ref-reltol", type=float, default=1e-10,
                     help="reltol of the sncircuit reference run (vntol, abstol scaled alike)")
@@ -333,7 +335,9 @@ def main():
         print(f"== {n} nodes", file=sys.stderr, flush=True)
         results["sizes"].append(bench_size(n, args, work))
         json.dump(results, open(os.path.join(args.out, f"results-{args.families}-{args.sizes.replace(',', '-')}"
-                                                 + ("" if args.peer == "both" else f"-{args.peer}") + ".json"), "w"), indent=2)
+                                                 + ("" if args.peer == "both" else f"-{args.peer}")
+                                                 + ("" if len(args.tasks) == 3 else "-" + "-".join(args.tasks))
+                                                 + ".json"), "w"), indent=2)
     print(f"\nfamilies={args.families}, ngspice: {results['ngspice']}, CPU: {results['cpu']}\n")
     if args.peer == "both":
         print_table([results])

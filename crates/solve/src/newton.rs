@@ -435,7 +435,9 @@ fn currents_settled(sys: &System, edges: &Edges, tol: &Tol, vhat: &[f64], w: &mu
         let dv = rounding(sys, &w.y, k);
         let f = &edges.funcs[k];
         let i0 = f.eval(at);
-        let res = (f.eval(at + dv) - i0).abs().max((f.eval(at - dv) - i0).abs());
+        let res = (f.eval(at + dv) - i0)
+            .abs()
+            .max((f.eval(at - dv) - i0).abs());
         if d <= res {
             continue;
         }
@@ -498,8 +500,9 @@ pub fn hybrid(
             rep.nonfinite_edge = Some(b);
             break;
         }
-        let settled =
-            !opts.current_test || currents_settled(sys, edges, tol, &st.vhat, w) || iter == 0 && opts.min_iter == 0;
+        let settled = !opts.current_test
+            || currents_settled(sys, edges, tol, &st.vhat, w)
+            || iter == 0 && opts.min_iter == 0;
         if debug() {
             eprintln!(
                 "  conv: step_small {last_step_small} settled {settled} residual_ok {}",
