@@ -108,7 +108,6 @@ fn help_of_every_subcommand_exits_0_with_examples() {
 }
 
 #[test]
-#[ignore = "bug: `gen paper-*|random|grid --help` have no Example section"]
 fn help_of_gen_subcommands_has_examples() {
     for sub in GEN_SUBCOMMANDS {
         check_help(sub);
@@ -219,7 +218,6 @@ fn help_examples_run() {
 /// has an edge `e14` and the example fails with "no edge named `e14` (did
 /// you mean `re14`?)".
 #[test]
-#[ignore = "bug: `dc sweep --help` example `--without e14` can never work (edges are named r…/b…)"]
 fn help_example_without_e14_runs() {
     let dir = example_dir();
     let r = run(&["dc", "sweep", "--help"]);

@@ -75,7 +75,6 @@ fn negative_bounds_parse_as_numbers() {
 
 /// The last sample of `--points N` is STOP itself.
 #[test]
-#[ignore = "bug: --points grid computes start+(stop-start)*k/(n-1), so the last zeta is -1.0000000000000005e-4, not STOP=-1e-4"]
 fn points_grid_ends_exactly_at_stop() {
     let r = run(&["dc", "sweep", "v1", "v4", "-1e-3", "-1e-4", "--points", "3"]);
     r.ok();

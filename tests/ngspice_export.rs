@@ -329,11 +329,10 @@ const OP_CONTROL: &str = "set numdgt=12\nop\nlet dv = v(v1)-v(v3)\nlet iv = i(ve
 /// ngspice's `.op` of the exported cocontent deck: 3 V between v1 and v3 and
 /// 1 A through the source (SPICE sign: −1 A, into the + terminal).
 ///
-/// The network has no DC path to ground; the exported deck gives it none,
-/// so ngspice's matrix is singular, it falls back to a pseudo-transient
-/// operating point and prints v(v2) ≈ 0 and i(ve3) = −1.12499 A.
+/// The network has no DC path to ground. The export adds
+/// `.options rshunt=1e12` for such decks; without it ngspice's matrix was
+/// singular and its pseudo-transient fallback printed i(ve3) = −1.12499 A.
 #[test]
-#[ignore = "bug: export leaves floating components without a DC reference; ngspice .op gives i(ve3)=-1.125 A, not -1 A"]
 fn cocontent_op_in_ngspice() {
     require_ngspice!();
     let dir = tempfile::tempdir().unwrap();
