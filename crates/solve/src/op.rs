@@ -656,16 +656,8 @@ impl Dc {
             self.sys.set_param(p, p0);
             return self.continue_to(p, value, max_iter);
         }
-        let none = Extra::default();
         let old = self.state.clone();
-        let mo = crate::newton::merit_at(
-            &self.sys,
-            &self.edges,
-            &mut self.state,
-            &none,
-            &self.tol,
-            &mut self.work,
-        );
+        let mo = self.merit_here();
         self.state.x.copy_from_slice(x);
         for k in 0..self.sys.nedges() {
             if self.edges.cc[k] {
@@ -674,14 +666,7 @@ impl Dc {
                 }
             }
         }
-        let mg = crate::newton::merit_at(
-            &self.sys,
-            &self.edges,
-            &mut self.state,
-            &none,
-            &self.tol,
-            &mut self.work,
-        );
+        let mg = self.merit_here();
         if crate::newton::debug() {
             eprintln!("extrapolated predictor: merit {mg:.3e} (last solution {mo:.3e})");
         }
@@ -690,15 +675,33 @@ impl Dc {
             self.sys.set_param(p, p0);
             return self.continue_to(p, value, max_iter);
         }
+        self.polish(self.reuse_ok, max_iter)
+    }
+
+    /// The merit of the current state at the current parameter.
+    fn merit_here(&mut self) -> f64 {
+        crate::newton::merit_at(
+            &self.sys,
+            &self.edges,
+            &mut self.state,
+            &Extra::default(),
+            &self.tol,
+            &mut self.work,
+        )
+    }
+
+    /// Hybrid Newton from a predicted state (continuation); remembers whether
+    /// the factorisation is worth reusing at the next point.
+    fn polish(&mut self, reuse: bool, max_iter: usize) -> Report {
         let r = hybrid(
             &self.sys,
             &self.edges,
             &mut self.state,
-            &none,
+            &Extra::default(),
             &self.tol,
             HybridOpts {
                 max_iter: max_iter.max(1),
-                reuse: self.reuse_ok,
+                reuse,
                 min_iter: 1,
                 current_test: true,
             },
@@ -785,41 +788,14 @@ impl Dc {
         // Keep the prediction only if it is a better start than the old state.
         if ok_tangent {
             let predicted = self.state.clone();
-            let mp = crate::newton::merit_at(
-                &self.sys,
-                &self.edges,
-                &mut self.state,
-                &none,
-                &self.tol,
-                &mut self.work,
-            );
+            let mp = self.merit_here();
             self.state = old.clone();
-            let mo = crate::newton::merit_at(
-                &self.sys,
-                &self.edges,
-                &mut self.state,
-                &none,
-                &self.tol,
-                &mut self.work,
-            );
+            let mo = self.merit_here();
             if mp <= mo {
                 self.state = predicted;
             }
         }
-        let r = hybrid(
-            &self.sys,
-            &self.edges,
-            &mut self.state,
-            &none,
-            &self.tol,
-            HybridOpts {
-                reuse: ok_tangent,
-                ..opts
-            },
-            &mut self.work,
-        );
-        self.reuse_ok = r.converged && r.iterations <= 3;
-        r
+        self.polish(ok_tangent, max_iter)
     }
 }
 
