@@ -559,3 +559,51 @@ fn sweep_json_summary() {
     assert_eq!(f.json()["points"], 3);
     assert_eq!(Csv::read(&dir.path().join("fe.csv")).rows.len(), 3);
 }
+
+/// Regression guard for the large-sweep slowdown fixed on 2026-12-15. On
+/// this 3·10⁴-node power-law network some edges settle at 10⁻¹¹–10⁻¹⁴ V
+/// while they carry 10⁻⁴ A. With the slope cap at 10⁻³·vntol, and a
+/// device-current test that ignored the rounding of such tensions, some
+/// points took 38–56 Newton iterations: 9.0 per point over 41 points. The
+/// fixed engine takes 6.1. The bound 7 leaves room for harmless changes and
+/// catches the regression. Iteration counts are deterministic, so this is no
+/// timing test. It is ignored only because a debug build takes minutes: run
+/// it with `cargo test --release --test dc_sweep -- --ignored`.
+#[test]
+#[ignore = "slow in debug builds (3·10⁴ nodes); run with --release -- --ignored"]
+fn large_random_sweep_needs_few_newton_iterations_per_point() {
+    let dir = tempfile::tempdir().unwrap();
+    run_in(
+        dir.path(),
+        &[
+            "gen",
+            "random",
+            "--nodes",
+            "30000",
+            "--avg-degree",
+            "3",
+            "--seed",
+            "1",
+            "--sources",
+            "2",
+            "--families",
+            "power",
+            "-o",
+            "net.cir",
+        ],
+    )
+    .ok();
+    let r = run_in(
+        dir.path(),
+        &[
+            "dc", "sweep", "n1", "n15000", "-10", "10", "--points", "41", "--json", "-o", "sw.csv",
+            "net.cir",
+        ],
+    );
+    r.ok();
+    let it = r.json()["iterations_per_point"].as_f64().unwrap();
+    assert!(
+        it <= 7.0,
+        "{it} Newton iterations per sweep point (fixed engine: 6.1)"
+    );
+}
