@@ -634,8 +634,6 @@ impl Dc {
         }
     }
 
-    /// Continuation step: from the current (converged) state, move the
-    /// parameter to `value` with a tangent predictor and correct.
     /// A continuation step from a polynomial predictor: `x` and `i` are the
     /// unknowns and edge currents extrapolated from earlier points (free:
     /// no linear solve). Current-controlled edges start at v̂ = ψ⁻¹(i): their
@@ -711,6 +709,8 @@ impl Dc {
         r
     }
 
+    /// Continuation step: from the current (converged) state, move the
+    /// parameter to `value` with a tangent predictor and correct.
     pub fn continue_to(&mut self, p: SweepParam, value: f64, max_iter: usize) -> Report {
         let p0 = self.sys.param(p);
         let none = Extra::default();

@@ -288,24 +288,10 @@ fn push_history(hist: &mut Vec<(f64, Vec<f64>, Vec<f64>)>, value: f64, dc: &Dc) 
 /// points of `hist` (quadratic with three points: error O(h³) where the
 /// solution is smooth in the parameter, against O(h²) for the tangent).
 fn extrapolate(hist: &[(f64, Vec<f64>, Vec<f64>)], at: f64, x: &mut [f64], i: &mut [f64]) {
-    let wts: Vec<f64> = (0..hist.len())
-        .map(|j| {
-            (0..hist.len())
-                .filter(|&m| m != j)
-                .map(|m| (at - hist[m].0) / (hist[j].0 - hist[m].0))
-                .product()
-        })
-        .collect();
-    x.iter_mut().for_each(|v| *v = 0.0);
-    i.iter_mut().for_each(|v| *v = 0.0);
-    for (h, wj) in hist.iter().zip(&wts) {
-        for (a, b) in x.iter_mut().zip(&h.1) {
-            *a += wj * b;
-        }
-        for (a, b) in i.iter_mut().zip(&h.2) {
-            *a += wj * b;
-        }
-    }
+    let xs: Vec<(f64, &[f64])> = hist.iter().map(|h| (h.0, h.1.as_slice())).collect();
+    crate::tran::interpolate(&xs, at, x);
+    let is: Vec<(f64, &[f64])> = hist.iter().map(|h| (h.0, h.2.as_slice())).collect();
+    crate::tran::interpolate(&is, at, i);
 }
 
 /// Reaches `to` from a converged point at `from` by halving the step.

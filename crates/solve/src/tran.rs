@@ -509,7 +509,7 @@ fn predict(hist: &[(f64, Vec<f64>)], t: f64, out: &mut [f64]) {
 }
 
 /// Lagrange interpolation through the given points.
-fn interpolate(pts: &[(f64, &[f64])], t: f64, out: &mut [f64]) {
+pub(crate) fn interpolate(pts: &[(f64, &[f64])], t: f64, out: &mut [f64]) {
     out.iter_mut().for_each(|v| *v = 0.0);
     for (j, (tj, xj)) in pts.iter().enumerate() {
         let mut l = 1.0;
