@@ -178,10 +178,23 @@ pub struct LinSolver {
     /// Whether the current factorisation is LU (after a failed Cholesky).
     current: Backend,
     tree: TreePrecond,
+    /// Factorisations since the forest was last chosen.
+    tree_age: usize,
+    /// CG iterations of the first solve on a freshly chosen forest.
+    tree_base: Option<usize>,
+    /// A solve took much longer than on the fresh forest: choose again.
+    tree_stale: bool,
     cg_values: Vec<f64>,
     work: Vec<f64>,
     pub stats: LinStats,
 }
+
+/// The spanning forest is chosen again (a sort of all entries) after this
+/// many factorisations; in between only its values are refactored, unless a
+/// CG solve needs more than TREE_SLOWER times (plus 4) the iterations it
+/// took on the fresh forest.
+const TREE_REUSE: usize = 8;
+const TREE_SLOWER: f64 = 1.5;
 
 /// `Auto` uses CG when the Cholesky factor would have more than FILL_LIMIT
 /// times the matrix's entries and at least FILL_MIN entries (measured on
@@ -204,6 +217,9 @@ impl LinSolver {
             backend: Backend::Cholesky,
             current: Backend::Cholesky,
             tree: TreePrecond::default(),
+            tree_age: 0,
+            tree_base: None,
+            tree_stale: false,
             cg_values: Vec::new(),
             work: Vec::new(),
             stats: LinStats::default(),
@@ -353,7 +369,17 @@ impl LinSolver {
         if self.backend == Backend::Cg {
             self.cg_values.clear();
             self.cg_values.extend_from_slice(values);
-            if !self.tree.build(&self.pattern, values) {
+            let reuse = self.tree_age < TREE_REUSE && !self.tree_stale;
+            let ok = if reuse && self.tree.refresh(&self.pattern, values) {
+                self.tree_age += 1;
+                true
+            } else {
+                self.tree_age = 1;
+                self.tree_base = None;
+                self.tree_stale = false;
+                self.tree.build(&self.pattern, values)
+            };
+            if !ok {
                 // Not a symmetric M-matrix (negative slopes): solve directly.
                 return self.factor_lu(values);
             }
@@ -483,6 +509,14 @@ impl LinSolver {
             }
         }
         self.stats.cg_iterations += it;
+        match self.tree_base {
+            None => self.tree_base = Some(it),
+            Some(b) => {
+                if it as f64 > TREE_SLOWER * b as f64 + 4.0 {
+                    self.tree_stale = true;
+                }
+            }
+        }
         if crate::newton::debug() {
             eprintln!("  cg: {it} iterations");
         }
@@ -504,94 +538,50 @@ struct TreePrecond {
     parent: Vec<usize>,
     /// Off-diagonal value to the parent (M_{i,parent}).
     up: Vec<f64>,
+    /// Pattern slot of M_{i,parent} (usize::MAX at roots).
+    up_slot: Vec<usize>,
     /// Pivots.
     d: Vec<f64>,
+    /// Whether `order`/`parent`/`up_slot` describe a forest of this pattern.
+    has_topology: bool,
+    // Buffers of the full build, kept between builds.
+    col_of: Vec<u32>,
+    keyed: Vec<(u64, u32)>,
+    uf: Vec<usize>,
+    adj_start: Vec<usize>,
+    fill: Vec<usize>,
+    adj: Vec<(usize, usize)>,
+    seen: Vec<bool>,
 }
 
 impl TreePrecond {
-    /// Builds and factors M; false if the matrix is not a symmetric M-matrix
-    /// with positive pivots.
-    fn build(&mut self, p: &SymPattern, values: &[f64]) -> bool {
+    /// Checks that the matrix is a symmetric M-matrix with a positive
+    /// diagonal, and loads its diagonal into `d`.
+    fn load_diagonal(&mut self, p: &SymPattern, values: &[f64]) -> bool {
         let n = p.n;
-        let mut edges: Vec<(f64, usize, usize)> = Vec::with_capacity(p.nnz().saturating_sub(n));
-        let mut diag = vec![0.0; n];
+        self.d.clear();
+        self.d.resize(n, 0.0);
         for j in 0..n {
             for q in p.col_ptr[j]..p.col_ptr[j + 1] {
                 let i = p.row_idx[q];
                 let v = values[q];
                 if i == j {
-                    diag[j] = v;
+                    self.d[j] = v;
                 } else if v > 0.0 {
                     return false;
-                } else if v < 0.0 {
-                    edges.push((-v, i, j));
                 }
             }
         }
-        if diag.iter().any(|d| !(*d > 0.0)) {
-            return false;
+        self.d.iter().all(|d| *d > 0.0)
+    }
+
+    /// Factors M on the current forest: eliminates leaves into parents.
+    fn eliminate(&mut self, values: &[f64]) -> bool {
+        for &i in &self.order {
+            let q = self.up_slot[i];
+            self.up[i] = if q == usize::MAX { 0.0 } else { values[q] };
         }
-        edges.sort_unstable_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
-        let mut uf: Vec<usize> = (0..n).collect();
-        fn find(p: &mut [usize], mut x: usize) -> usize {
-            while p[x] != x {
-                p[x] = p[p[x]];
-                x = p[x];
-            }
-            x
-        }
-        let mut adj_start = vec![0usize; n + 1];
-        let mut tree: Vec<(usize, usize, f64)> = Vec::with_capacity(n);
-        for &(w, a, b) in &edges {
-            let (ra, rb) = (find(&mut uf, a), find(&mut uf, b));
-            if ra != rb {
-                uf[ra] = rb;
-                tree.push((a, b, w));
-                adj_start[a + 1] += 1;
-                adj_start[b + 1] += 1;
-            }
-        }
-        for i in 0..n {
-            adj_start[i + 1] += adj_start[i];
-        }
-        let mut fill = adj_start.clone();
-        let mut adj = vec![(0usize, 0.0f64); adj_start[n]];
-        for &(a, b, w) in &tree {
-            adj[fill[a]] = (b, w);
-            fill[a] += 1;
-            adj[fill[b]] = (a, w);
-            fill[b] += 1;
-        }
-        // BFS order from each root; eliminate in reverse (leaves first).
-        self.parent.clear();
-        self.parent.resize(n, usize::MAX);
-        self.up.clear();
-        self.up.resize(n, 0.0);
-        let mut seen = vec![false; n];
-        let mut bfs = Vec::with_capacity(n);
-        for r in 0..n {
-            if seen[r] {
-                continue;
-            }
-            seen[r] = true;
-            let start = bfs.len();
-            bfs.push(r);
-            let mut h = start;
-            while h < bfs.len() {
-                let u = bfs[h];
-                h += 1;
-                for &(v, w) in &adj[adj_start[u]..adj_start[u + 1]] {
-                    if !seen[v] {
-                        seen[v] = true;
-                        self.parent[v] = u;
-                        self.up[v] = -w;
-                        bfs.push(v);
-                    }
-                }
-            }
-        }
-        self.d = diag;
-        for &i in bfs.iter().rev() {
+        for &i in self.order.iter().rev() {
             let pi = self.parent[i];
             if pi != usize::MAX {
                 let l = self.up[i] / self.d[i];
@@ -601,8 +591,116 @@ impl TreePrecond {
                 return false;
             }
         }
-        self.order = bfs;
         true
+    }
+
+    /// Refactors M for new values on the forest of the last `build`
+    /// (O(n + nnz), no sort); false if that is not possible.
+    fn refresh(&mut self, p: &SymPattern, values: &[f64]) -> bool {
+        self.has_topology && self.load_diagonal(p, values) && self.eliminate(values)
+    }
+
+    /// Builds and factors M; false if the matrix is not a symmetric M-matrix
+    /// with positive pivots.
+    fn build(&mut self, p: &SymPattern, values: &[f64]) -> bool {
+        let n = p.n;
+        self.has_topology = false;
+        if !self.load_diagonal(p, values) {
+            return false;
+        }
+        if self.col_of.len() != p.nnz() {
+            self.col_of = vec![0; p.nnz()];
+            for j in 0..n {
+                for q in p.col_ptr[j]..p.col_ptr[j + 1] {
+                    self.col_of[q] = j as u32;
+                }
+            }
+        }
+        // Off-diagonal slots by decreasing weight −value (positive floats
+        // order like their bit patterns).
+        self.keyed.clear();
+        for j in 0..n {
+            for q in p.col_ptr[j]..p.col_ptr[j + 1] {
+                let v = values[q];
+                if p.row_idx[q] != j && v < 0.0 {
+                    self.keyed.push(((-v).to_bits(), q as u32));
+                }
+            }
+        }
+        self.keyed
+            .sort_unstable_by_key(|&(w, q)| (std::cmp::Reverse(w), q));
+        fn find(p: &mut [usize], mut x: usize) -> usize {
+            while p[x] != x {
+                p[x] = p[p[x]];
+                x = p[x];
+            }
+            x
+        }
+        self.uf.clear();
+        self.uf.extend(0..n);
+        self.adj_start.clear();
+        self.adj_start.resize(n + 1, 0);
+        // Tree edges as slots, reusing `fill` as scratch.
+        self.fill.clear();
+        for &(_, q) in &self.keyed {
+            let q = q as usize;
+            let (a, b) = (p.row_idx[q], self.col_of[q] as usize);
+            let (ra, rb) = (find(&mut self.uf, a), find(&mut self.uf, b));
+            if ra != rb {
+                self.uf[ra] = rb;
+                self.fill.push(q);
+                self.adj_start[a + 1] += 1;
+                self.adj_start[b + 1] += 1;
+            }
+        }
+        let tree = std::mem::take(&mut self.fill);
+        for i in 0..n {
+            self.adj_start[i + 1] += self.adj_start[i];
+        }
+        let mut fill = self.adj_start.clone();
+        self.adj.clear();
+        self.adj.resize(self.adj_start[n], (0, 0));
+        for &q in &tree {
+            let (a, b) = (p.row_idx[q], self.col_of[q] as usize);
+            self.adj[fill[a]] = (b, q);
+            fill[a] += 1;
+            self.adj[fill[b]] = (a, q);
+            fill[b] += 1;
+        }
+        self.fill = fill;
+        // BFS order from each root; eliminate in reverse (leaves first).
+        self.parent.clear();
+        self.parent.resize(n, usize::MAX);
+        self.up_slot.clear();
+        self.up_slot.resize(n, usize::MAX);
+        self.up.clear();
+        self.up.resize(n, 0.0);
+        self.seen.clear();
+        self.seen.resize(n, false);
+        self.order.clear();
+        for r in 0..n {
+            if self.seen[r] {
+                continue;
+            }
+            self.seen[r] = true;
+            let start = self.order.len();
+            self.order.push(r);
+            let mut h = start;
+            while h < self.order.len() {
+                let u = self.order[h];
+                h += 1;
+                for &(v, q) in &self.adj[self.adj_start[u]..self.adj_start[u + 1]] {
+                    if !self.seen[v] {
+                        self.seen[v] = true;
+                        self.parent[v] = u;
+                        self.up_slot[v] = q;
+                        self.order.push(v);
+                    }
+                }
+            }
+        }
+        self.has_topology = self.eliminate(values);
+        self.has_topology
     }
 
     /// z ← M⁻¹ z.
