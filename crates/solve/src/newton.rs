@@ -28,6 +28,7 @@
 
 use crate::linsys::{LinError, LinSolver};
 use crate::system::System;
+use sncircuit_model::family::power::Power;
 use sncircuit_model::{Circuit, EdgeFn, Options};
 
 /// Tolerances with SPICE meanings.
@@ -64,6 +65,10 @@ pub struct Edges {
     pub vfloor: f64,
     /// A typical conductance (for regularisation scales).
     pub g_ref: f64,
+    /// Per edge: (w, α) of a power law, else NaN (evaluated through `funcs`).
+    power: Vec<(f64, f64)>,
+    /// Per edge: the slope is unbounded somewhere (capped near vfloor).
+    singular: Vec<bool>,
 }
 
 impl Edges {
@@ -85,7 +90,6 @@ impl Edges {
         slopes.sort_by(|a, b| a.partial_cmp(b).unwrap());
         let g_ref = slopes.get(slopes.len() / 2).copied().unwrap_or(1.0);
         Edges {
-            funcs,
             cc,
             all_monotone,
             // 10⁻⁶·vntol: small enough that the capped slope does not slow
@@ -95,6 +99,59 @@ impl Edges {
             // each other for α ≥ 0.2.
             vfloor: (1e-6 * tol.vntol).max(1e-300),
             g_ref,
+            power: funcs
+                .iter()
+                .map(|f| f.power_law().unwrap_or((f64::NAN, f64::NAN)))
+                .collect(),
+            singular: funcs
+                .iter()
+                .map(|f| !f.traits().singular_slope.is_empty())
+                .collect(),
+            funcs,
+        }
+    }
+
+    /// (ψ(v), ψ'(v)) of edge k.
+    #[inline]
+    fn eval_slope(&self, k: usize, v: f64) -> (f64, f64) {
+        let (w, a) = self.power[k];
+        if a.is_nan() {
+            self.funcs[k].eval_slope(v)
+        } else {
+            Power::kernel_eval_slope(w, a, v)
+        }
+    }
+
+    /// ψ(v) of edge k.
+    #[inline]
+    pub fn value(&self, k: usize, v: f64) -> f64 {
+        let (w, a) = self.power[k];
+        if a.is_nan() {
+            self.funcs[k].eval(v)
+        } else {
+            Power::kernel_eval(w, a, v)
+        }
+    }
+
+    /// ψ⁻¹(i) of edge k, where it exists.
+    #[inline]
+    pub fn inverse(&self, k: usize, i: f64) -> Option<f64> {
+        let (w, a) = self.power[k];
+        if a.is_nan() {
+            self.funcs[k].inverse(i)
+        } else {
+            Power::kernel_inverse(w, a, i)
+        }
+    }
+
+    /// The cocontent G(v) of edge k.
+    #[inline]
+    pub fn cocontent(&self, k: usize, v: f64) -> f64 {
+        let (w, a) = self.power[k];
+        if a.is_nan() {
+            self.funcs[k].cocontent(v)
+        } else {
+            Power::kernel_cocontent(w, a, v)
         }
     }
 
@@ -102,13 +159,12 @@ impl Edges {
     /// by the slope at ±vfloor when |v| < vfloor.
     #[inline]
     pub fn eval(&self, k: usize, v: f64) -> (f64, f64) {
-        let f = &self.funcs[k];
-        let (i, g) = f.eval_slope(v);
-        if g.is_finite() && (v.abs() >= self.vfloor || f.traits().singular_slope.is_empty()) {
+        let (i, g) = self.eval_slope(k, v);
+        if g.is_finite() && (v.abs() >= self.vfloor || !self.singular[k]) {
             return (i, g);
         }
         let s = if v < 0.0 { -self.vfloor } else { self.vfloor };
-        let (_, gc) = f.eval_slope(s);
+        let (_, gc) = self.eval_slope(k, s);
         (i, if gc.is_finite() { gc } else { 0.0 })
     }
 }
@@ -433,11 +489,10 @@ fn currents_settled(sys: &System, edges: &Edges, tol: &Tol, vhat: &[f64], w: &mu
         }
         let at = if edges.cc[k] { vhat[k] } else { w.v[k] };
         let dv = rounding(sys, &w.y, k);
-        let f = &edges.funcs[k];
-        let i0 = f.eval(at);
-        let res = (f.eval(at + dv) - i0)
+        let i0 = edges.value(k, at);
+        let res = (edges.value(k, at + dv) - i0)
             .abs()
-            .max((f.eval(at - dv) - i0).abs());
+            .max((edges.value(k, at - dv) - i0).abs());
         if d <= res {
             continue;
         }
@@ -658,24 +713,23 @@ fn trial(
     sys.potentials(&w.xt, &mut w.yt);
     sys.tensions(&w.yt, &mut w.tv);
     for k in 0..w.tv.len() {
-        let f = &edges.funcs[k];
         if edges.cc[k] {
             // Newton line in the current: i + t·g·(v + δv − v̂).
             let full = w.v[k] + sys.dtension(k, &w.dx);
             let il = w.i[k] + t * w.g[k] * (full - st.vhat[k]);
-            match f.inverse(il) {
+            match edges.inverse(k, il) {
                 Some(x) if x.is_finite() => {
                     w.tvh[k] = x;
                     w.ti[k] = il;
                 }
                 _ => {
                     w.tvh[k] = w.tv[k];
-                    w.ti[k] = f.eval(w.tv[k]);
+                    w.ti[k] = edges.value(k, w.tv[k]);
                 }
             }
         } else {
             w.tvh[k] = w.tv[k];
-            w.ti[k] = f.eval(w.tv[k]);
+            w.ti[k] = edges.value(k, w.tv[k]);
         }
     }
     sys.residual(&w.ti, &mut w.rt, &mut w.st);
@@ -763,7 +817,7 @@ pub fn cocontent_newton(
             sys.potentials(&w.xt, &mut w.yt);
             sys.tensions(&w.yt, &mut w.tv);
             for k in 0..w.tv.len() {
-                w.ti[k] = edges.funcs[k].eval(w.tv[k]);
+                w.ti[k] = edges.value(k, w.tv[k]);
             }
             sys.residual(&w.ti, &mut w.rt, &mut w.st);
             add_extra(sys, extra, &w.xt, &w.yt, &mut w.rt, &mut w.st);

@@ -613,7 +613,7 @@ impl Dc {
         let w = &self.work;
         let flows = w.i.clone();
         let cocontent = (0..self.sys.nedges())
-            .map(|k| self.edges.funcs[k].cocontent(w.v[k]))
+            .map(|k| self.edges.cocontent(k, w.v[k]))
             .sum();
         OpSolution {
             potentials: w.y.clone(),
@@ -659,7 +659,7 @@ impl Dc {
         self.state.x.copy_from_slice(x);
         for k in 0..self.sys.nedges() {
             if self.edges.cc[k] {
-                if let Some(vh) = self.edges.funcs[k].inverse(i[k]).filter(|v| v.is_finite()) {
+                if let Some(vh) = self.edges.inverse(k, i[k]).filter(|v| v.is_finite()) {
                     self.state.vhat[k] = vh;
                 }
             }
@@ -774,7 +774,7 @@ impl Dc {
                     if self.edges.cc[k] {
                         let dvk = dv[k] + self.sys.dtension(k, &fp);
                         let i = self.work.i[k] + self.work.g[k] * dvk * dp;
-                        if let Some(vh) = self.edges.funcs[k].inverse(i) {
+                        if let Some(vh) = self.edges.inverse(k, i) {
                             self.state.vhat[k] = vh;
                         }
                     }

@@ -175,6 +175,12 @@ pub trait EdgeFunction: Send + Sync + fmt::Debug {
     fn describe(&self) -> String;
     /// Named parameters (for JSON and re-emission).
     fn params(&self) -> Vec<(&'static str, f64)>;
+    /// (w, α) when this is the power law w·sgn(v)·|v|^α: solvers then keep
+    /// the two numbers in flat arrays and call [`power::Power`]'s kernels
+    /// directly (no dispatch, no pointer chase per edge on large networks).
+    fn power_law(&self) -> Option<(f64, f64)> {
+        None
+    }
 }
 
 pub type EdgeFn = Arc<dyn EdgeFunction>;

@@ -74,44 +74,68 @@ pub static DEF: FamilyDef = FamilyDef {
     build: |p| Ok(Arc::new(Power::new(p[0], p[1])?)),
 };
 
-impl EdgeFunction for Power {
-    fn family(&self) -> Family {
-        Family::Power
+/// The power law's arithmetic, shared by the trait methods and by solvers
+/// that hold (w, α) in flat arrays.
+impl Power {
+    #[inline]
+    pub fn kernel_eval(w: f64, alpha: f64, v: f64) -> f64 {
+        w * v.signum() * v.abs().powf(alpha) * if v == 0.0 { 0.0 } else { 1.0 }
     }
-    fn eval(&self, v: f64) -> f64 {
-        self.w * v.signum() * v.abs().powf(self.alpha) * if v == 0.0 { 0.0 } else { 1.0 }
-    }
-    fn eval_slope(&self, v: f64) -> (f64, f64) {
+    #[inline]
+    pub fn kernel_eval_slope(w: f64, alpha: f64, v: f64) -> (f64, f64) {
         let a = v.abs();
         if a == 0.0 {
-            let d = if self.alpha < 1.0 {
-                if self.w == 0.0 {
+            let d = if alpha < 1.0 {
+                if w == 0.0 {
                     0.0
                 } else {
-                    f64::INFINITY * self.w.signum()
+                    f64::INFINITY * w.signum()
                 }
-            } else if self.alpha == 1.0 {
-                self.w
+            } else if alpha == 1.0 {
+                w
             } else {
                 0.0
             };
             return (0.0, d);
         }
-        let p = a.powf(self.alpha);
-        (self.w * v.signum() * p, self.w * self.alpha * p / a)
+        let p = a.powf(alpha);
+        (w * v.signum() * p, w * alpha * p / a)
+    }
+    #[inline]
+    pub fn kernel_cocontent(w: f64, alpha: f64, v: f64) -> f64 {
+        w * v.abs().powf(alpha + 1.0) / (alpha + 1.0)
+    }
+    #[inline]
+    pub fn kernel_inverse(w: f64, alpha: f64, i: f64) -> Option<f64> {
+        if w == 0.0 {
+            return None;
+        }
+        let r = i / w;
+        Some(r.signum() * r.abs().powf(1.0 / alpha) * if r == 0.0 { 0.0 } else { 1.0 })
+    }
+}
+
+impl EdgeFunction for Power {
+    fn family(&self) -> Family {
+        Family::Power
+    }
+    fn eval(&self, v: f64) -> f64 {
+        Power::kernel_eval(self.w, self.alpha, v)
+    }
+    fn eval_slope(&self, v: f64) -> (f64, f64) {
+        Power::kernel_eval_slope(self.w, self.alpha, v)
     }
     fn cocontent(&self, v: f64) -> f64 {
-        self.w * v.abs().powf(self.alpha + 1.0) / (self.alpha + 1.0)
+        Power::kernel_cocontent(self.w, self.alpha, v)
     }
     fn traits(&self) -> &EdgeTraits {
         &self.traits
     }
     fn inverse(&self, i: f64) -> Option<f64> {
-        if self.w == 0.0 {
-            return None;
-        }
-        let r = i / self.w;
-        Some(r.signum() * r.abs().powf(1.0 / self.alpha) * if r == 0.0 { 0.0 } else { 1.0 })
+        Power::kernel_inverse(self.w, self.alpha, i)
+    }
+    fn power_law(&self) -> Option<(f64, f64)> {
+        Some((self.w, self.alpha))
     }
     fn ngspice(&self, v: &str) -> String {
         format!("{}*pwr({v},{})", pnum(self.w), num(self.alpha))
