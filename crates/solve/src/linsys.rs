@@ -494,6 +494,8 @@ impl LinSolver {
                     );
                 }
                 self.stats.cg_iterations += it;
+                // Retries must not reuse this forest.
+                self.tree_stale = true;
                 return Err(LinError::NoConvergence {
                     iters: it,
                     resid: rn.sqrt() / bnorm,
