@@ -744,6 +744,47 @@ mod tests {
         (p, v)
     }
 
+    /// On a path the spanning forest is the whole graph, so the tree
+    /// preconditioner is the matrix itself and CG converges in one
+    /// iteration, but only if the forest's values are those of the matrix
+    /// being solved. Refactoring a second matrix on the kept forest (no new
+    /// sort) must pick up its values: a stale preconditioner would need
+    /// several iterations.
+    #[test]
+    fn kept_forest_is_refactored_with_new_values() {
+        let n = 40;
+        let (p, v1) = laplacian_path(n, 1.0);
+        // The same path with other conductances, and a larger shift.
+        let mut v2 = vec![0.0; p.nnz()];
+        for a in 0..n - 1 {
+            let g = 1.0 + 0.5 * ((a as f64) * 0.7).sin().abs();
+            v2[p.slot(a, a)] += g;
+            v2[p.slot(a + 1, a + 1)] += g;
+            v2[p.slot(a, a + 1)] -= g;
+        }
+        v2[p.slot(0, 0)] += 3.0;
+        let mut s = LinSolver::new(p.clone(), BackendChoice::Iterative).unwrap();
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).cos()).collect();
+        for v in [&v1, &v2, &v1] {
+            s.factor(v).unwrap();
+            assert_eq!(s.current_backend(), Backend::Cg);
+            let before = s.stats.cg_iterations;
+            let mut x = b.clone();
+            s.solve(&mut x).unwrap();
+            assert_eq!(s.stats.cg_iterations - before, 1);
+            let mut ax = vec![0.0; n];
+            p.matvec(v, &x, &mut ax);
+            let err = ax
+                .iter()
+                .zip(&b)
+                .map(|(a, c)| (a - c).abs())
+                .fold(0.0, f64::max);
+            assert!(err < 1e-12, "residual {err}");
+        }
+        // The second and third factorisations reused the forest.
+        assert_eq!(s.tree_age, 3);
+    }
+
     #[test]
     fn backends_agree() {
         let n = 50;
