@@ -276,8 +276,7 @@ pub fn transient(
             sys.tensions(&ypred, &mut v);
             st.vhat.copy_from_slice(&v);
         }
-        // Only the cocontent fallback below needs the predictor kept.
-        // Local truncation error (Milne device).
+        // Local truncation error (Milne device): error constants.
         let (ec, ep) = if order == 2 {
             let h2 = if hist.len() >= 3 {
                 hist[hist.len() - 2].0 - hist[hist.len() - 3].0
@@ -313,6 +312,7 @@ pub fn transient(
             }
             (q, qk)
         };
+        // Only the cocontent fallback below needs the predictor kept.
         let predicted = edges.all_monotone.then(|| st.clone());
         let mut r = hybrid(&sys, &edges, &mut st, &extra, &tol, opts, &mut w);
         stats.newton_iterations += r.iterations;
@@ -351,8 +351,7 @@ pub fn transient(
             continue;
         }
         fails_in_row = 0;
-        let (q, qk) = lte_q(&st.x);
-        let mut q = q;
+        let (mut q, qk) = lte_q(&st.x);
         if crate::newton::debug() {
             eprintln!(
                 "lte t={t:.6} h={h:.3e} q={q:.3} var={qk} x={:.6e} xn={:.6e} pred={:.6e} it={}",
