@@ -366,19 +366,29 @@ fn negative_edge_diverges_with_exit_4_and_partial_csv() {
     approx::assert_relative_eq!(v["stop"]["time"].as_f64().unwrap(), t_last);
 }
 
-/// At the default tolerances (reltol 1e-3, trtol 7) the integrator takes
-/// steps up to tmax = tstop/50 = 0.8 s, not the 0.1 s output step: y_a(20)
-/// comes out as 9.6e8 instead of e^20 = 4.9e8 (ngspice: 4.93e8), and the
-/// run diverges at t = 20.04 instead of ln(1e9) = 20.72.
+/// At the default tolerances the divergence is reported at the right time:
+/// ζ = 2e^t crosses the bound 1e9 at ln(1e9) = 20.72; 0.1 s is 0.5 % of it
+/// (the run says 20.70).
 #[test]
-#[ignore = "known limitation: at default reltol BDF2 (L-stable, error constant 2/9) accumulates 6.4 % on y' = y by t = 20 where ngspice's trapezoidal rule (1/12) gives 1.6 %; with --reltol 1e-6 the error is 0.1 % (see negative_edge_diverges_with_exit_4_and_partial_csv)"]
-fn negative_edge_diverges_at_ln_1e9_by_default() {
-    let (_, csv, _d) = diverge(&[]);
+fn negative_edge_diverges_near_ln_1e9_by_default() {
+    let (r, csv, _d) = diverge(&["--json"]);
     let t_last = csv.rows.last().unwrap()[0];
     assert!(
         (t_last - 1e9f64.ln()).abs() < 0.1,
         "diverged at t = {t_last}"
     );
+    let v = r.json();
+    assert_eq!(v["stop"]["kind"], "diverged");
+    approx::assert_relative_eq!(v["stop"]["time"].as_f64().unwrap(), t_last);
+}
+
+/// At the default tolerances (reltol 1e-3, trtol 7) the steps are capped by
+/// tmax = 0.1 s, and BDF2 gets y_a(20) 6.4 % high (5.16e8 against
+/// e^20 = 4.85e8; ngspice's trapezoidal rule: 4.93e8).
+#[test]
+#[ignore = "known limitation: at default reltol BDF2 (L-stable, error constant 2/9) accumulates 6.4 % on y' = y by t = 20 where ngspice's trapezoidal rule (1/12) gives 1.6 %; with --reltol 1e-6 the error is 0.1 % (see negative_edge_diverges_with_exit_4_and_partial_csv)"]
+fn negative_edge_follows_e_t_within_5_percent_by_default() {
+    let (_, csv, _d) = diverge(&[]);
     for r in &csv.rows {
         assert!(rel(r[1], r[0].exp(), 0.0) < 0.05, "{r:?} vs e^t");
     }
