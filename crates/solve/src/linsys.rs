@@ -744,6 +744,16 @@ mod tests {
         (p, v)
     }
 
+    /// max |A x − b|.
+    fn residual(p: &SymPattern, v: &[f64], x: &[f64], b: &[f64]) -> f64 {
+        let mut ax = vec![0.0; p.n];
+        p.matvec(v, x, &mut ax);
+        ax.iter()
+            .zip(b)
+            .map(|(a, c)| (a - c).abs())
+            .fold(0.0, f64::max)
+    }
+
     /// On a path the spanning forest is the whole graph, so the tree
     /// preconditioner is the matrix itself and CG converges in one
     /// iteration, but only if the forest's values are those of the matrix
@@ -772,13 +782,7 @@ mod tests {
             let mut x = b.clone();
             s.solve(&mut x).unwrap();
             assert_eq!(s.stats.cg_iterations - before, 1);
-            let mut ax = vec![0.0; n];
-            p.matvec(v, &x, &mut ax);
-            let err = ax
-                .iter()
-                .zip(&b)
-                .map(|(a, c)| (a - c).abs())
-                .fold(0.0, f64::max);
+            let err = residual(&p, v, &x, &b);
             assert!(err < 1e-12, "residual {err}");
         }
         // The second and third factorisations reused the forest.
@@ -796,13 +800,7 @@ mod tests {
             s.factor(&v).unwrap();
             let mut x = b.clone();
             s.solve(&mut x).unwrap();
-            let mut ax = vec![0.0; n];
-            p.matvec(&v, &x, &mut ax);
-            let err = ax
-                .iter()
-                .zip(&b)
-                .map(|(a, c)| (a - c).abs())
-                .fold(0.0, f64::max);
+            let err = residual(&p, &v, &x, &b);
             assert!(err < 1e-9, "{choice:?}: residual {err}");
             sols.push(x);
         }
@@ -815,13 +813,7 @@ mod tests {
         assert_eq!(s.current_backend(), Backend::Lu);
         let mut x = b.clone();
         s.solve(&mut x).unwrap();
-        let mut ax = vec![0.0; n];
-        p.matvec(&v, &x, &mut ax);
-        let err = ax
-            .iter()
-            .zip(&b)
-            .map(|(a, c)| (a - c).abs())
-            .fold(0.0, f64::max);
+        let err = residual(&p, &v, &x, &b);
         assert!(err < 1e-9, "LU residual {err}");
     }
 }
