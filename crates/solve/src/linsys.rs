@@ -554,6 +554,8 @@ struct TreePrecond {
     fill: Vec<usize>,
     adj: Vec<(usize, usize)>,
     seen: Vec<bool>,
+    /// Slots of the forest's edges, in the order Kruskal took them.
+    tree_slots: Vec<usize>,
 }
 
 impl TreePrecond {
@@ -642,34 +644,32 @@ impl TreePrecond {
         self.uf.extend(0..n);
         self.adj_start.clear();
         self.adj_start.resize(n + 1, 0);
-        // Tree edges as slots, reusing `fill` as scratch.
-        self.fill.clear();
+        self.tree_slots.clear();
         for &(_, q) in &self.keyed {
             let q = q as usize;
             let (a, b) = (p.row_idx[q], self.col_of[q] as usize);
             let (ra, rb) = (find(&mut self.uf, a), find(&mut self.uf, b));
             if ra != rb {
                 self.uf[ra] = rb;
-                self.fill.push(q);
+                self.tree_slots.push(q);
                 self.adj_start[a + 1] += 1;
                 self.adj_start[b + 1] += 1;
             }
         }
-        let tree = std::mem::take(&mut self.fill);
         for i in 0..n {
             self.adj_start[i + 1] += self.adj_start[i];
         }
-        let mut fill = self.adj_start.clone();
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.adj_start);
         self.adj.clear();
         self.adj.resize(self.adj_start[n], (0, 0));
-        for &q in &tree {
+        for &q in &self.tree_slots {
             let (a, b) = (p.row_idx[q], self.col_of[q] as usize);
-            self.adj[fill[a]] = (b, q);
-            fill[a] += 1;
-            self.adj[fill[b]] = (a, q);
-            fill[b] += 1;
+            self.adj[self.fill[a]] = (b, q);
+            self.fill[a] += 1;
+            self.adj[self.fill[b]] = (a, q);
+            self.fill[b] += 1;
         }
-        self.fill = fill;
         // BFS order from each root; eliminate in reverse (leaves first).
         self.parent.clear();
         self.parent.resize(n, usize::MAX);

@@ -276,42 +276,6 @@ pub fn transient(
             sys.tensions(&ypred, &mut v);
             st.vhat.copy_from_slice(&v);
         }
-        // Local truncation error (Milne device): error constants.
-        let (ec, ep) = if order == 2 {
-            let h2 = if hist.len() >= 3 {
-                hist[hist.len() - 2].0 - hist[hist.len() - 3].0
-            } else {
-                h1
-            };
-            let ec = h * h * (h + h1).powi(2) / (2.0 * h + h1);
-            let ep = if hist.len() >= 3 {
-                h * (h + h1) * (h + h1 + h2)
-            } else {
-                3.0 * ec
-            };
-            (ec, ep)
-        } else {
-            // Backward Euler with a linear predictor.
-            (h * h, h * (h + h1))
-        };
-        let ratio = ec / (ec + ep);
-        // Largest ratio of the error estimate to its tolerance, and where.
-        let lte_q = |x: &[f64]| -> (f64, usize) {
-            let (mut q, mut qk) = (0.0f64, 0usize);
-            for k in 0..n {
-                if cap[k] == 0.0 {
-                    continue;
-                }
-                let lte = ratio * (x[k] - xpred[k]).abs();
-                let tolk = tol.reltol * x[k].abs().max(xn[k].abs()) + tol.vntol;
-                let qq = lte / (trfac * tolk);
-                if qq > q {
-                    q = qq;
-                    qk = k;
-                }
-            }
-            (q, qk)
-        };
         // Only the cocontent fallback below needs the predictor kept.
         let predicted = edges.all_monotone.then(|| st.clone());
         let mut r = hybrid(&sys, &edges, &mut st, &extra, &tol, opts, &mut w);
@@ -351,7 +315,39 @@ pub fn transient(
             continue;
         }
         fails_in_row = 0;
-        let (mut q, qk) = lte_q(&st.x);
+        // Local truncation error (Milne device).
+        let (ec, ep) = if order == 2 {
+            let h2 = if hist.len() >= 3 {
+                hist[hist.len() - 2].0 - hist[hist.len() - 3].0
+            } else {
+                h1
+            };
+            let ec = h * h * (h + h1).powi(2) / (2.0 * h + h1);
+            let ep = if hist.len() >= 3 {
+                h * (h + h1) * (h + h1 + h2)
+            } else {
+                3.0 * ec
+            };
+            (ec, ep)
+        } else {
+            // Backward Euler with a linear predictor.
+            (h * h, h * (h + h1))
+        };
+        let ratio = ec / (ec + ep);
+        // Largest ratio of the error estimate to its tolerance, and where.
+        let (mut q, mut qk) = (0.0f64, 0usize);
+        for k in 0..n {
+            if cap[k] == 0.0 {
+                continue;
+            }
+            let lte = ratio * (st.x[k] - xpred[k]).abs();
+            let tolk = tol.reltol * st.x[k].abs().max(xn[k].abs()) + tol.vntol;
+            let qq = lte / (trfac * tolk);
+            if qq > q {
+                q = qq;
+                qk = k;
+            }
+        }
         if crate::newton::debug() {
             eprintln!(
                 "lte t={t:.6} h={h:.3e} q={q:.3} var={qk} x={:.6e} xn={:.6e} pred={:.6e} it={}",
