@@ -214,8 +214,11 @@ pub struct Work {
     ti: Vec<f64>,
     rt: Vec<f64>,
     st: Vec<f64>,
-    /// Edge currents of the previous evaluation (SPICE's device-current test).
+    /// Current, slope and evaluation tension of each edge at the previous
+    /// evaluation (SPICE's device-current test).
     iprev: Vec<f64>,
+    gprev: Vec<f64>,
+    vprev: Vec<f64>,
     pub lin: LinSolver,
     /// Whether `lin` holds a factorisation of the current Jacobian.
     pub factored: bool,
@@ -241,6 +244,8 @@ impl Work {
             rt: vec![0.0; n],
             st: vec![0.0; n],
             iprev: vec![0.0; e],
+            gprev: vec![0.0; e],
+            vprev: vec![0.0; e],
             lin,
             factored: false,
         }
@@ -457,25 +462,36 @@ fn residual_ok(tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64]) -> bool {
     true
 }
 
-/// SPICE's device-current test: every edge current changed by at most
-/// `reltol·max(|i|, I_node) + abstol` since the previous evaluation, where
-/// I_node is the total current at the less busy end of the edge (an edge
-/// carrying a tiny current is settled when its change is negligible for the
-/// KCL of its nodes). A change no larger than what one rounding error of the
-/// edge's tension would cause, |ψ(v ± δv) − ψ(v)| with δv = 8ε·(|y_a| + |y_b|)
-/// the rounding error of a tension computed from node potentials, also counts
-/// as settled: the potentials cannot determine the current more finely.
-/// (A power-law edge with α = 0.3 and w = 3 carries 10⁻⁴ A at 10⁻¹⁴ V; in a
-/// network at a few volts its current is fixed only to about 10⁻⁴ A, and
-/// demanding more made Newton creep for dozens of iterations on sweeps of
-/// large random networks.) Updates `iprev`.
+/// SPICE's device-current test (as in its diode and BJT `convTest`): every
+/// voltage-controlled edge's current at the new iterate agrees with the
+/// linearisation the step was computed from, i_prev + g_prev·(v − v_prev),
+/// within `reltol·max(|i|, I_node) + abstol`, where I_node is the total
+/// current at the less busy end of the edge (an edge carrying a tiny current
+/// is settled when its error is negligible for the KCL of its nodes). An
+/// error no larger than what one rounding error of the edge's tension would
+/// cause, |ψ(v ± δv) − ψ(v)| with δv = 8ε·(|y_a| + |y_b|) the rounding error
+/// of a tension computed from node potentials, also counts as settled: the
+/// potentials cannot determine the current more finely. (A power-law edge
+/// with α = 0.3 and w = 3 carries 10⁻⁴ A at 10⁻¹⁴ V; in a network at a few
+/// volts its current is fixed only to about 10⁻⁴ A.) Current-controlled
+/// edges satisfy their linearisation by construction (their current is the
+/// linearised one and v̂ = ψ⁻¹(i)); their counterpart is the tension test
+/// |v − v̂| of `residual_ok`. Records this evaluation as the next one's
+/// linearisation point.
 fn currents_settled(sys: &System, edges: &Edges, tol: &Tol, vhat: &[f64], w: &mut Work) -> bool {
     let mut ok = true;
     for k in 0..w.i.len() {
-        let (a, b) = (w.i[k], w.iprev[k]);
+        let at = if edges.cc[k] { vhat[k] } else { w.v[k] };
+        let a = w.i[k];
+        let b = w.iprev[k] + w.gprev[k] * (at - w.vprev[k]);
         w.iprev[k] = a;
+        w.gprev[k] = w.g[k];
+        w.vprev[k] = at;
+        if !ok || edges.cc[k] {
+            continue;
+        }
         let d = (a - b).abs();
-        if !ok || d <= tol.reltol * a.abs().max(b.abs()) + tol.abstol {
+        if d <= tol.reltol * a.abs().max(b.abs()) + tol.abstol {
             continue;
         }
         let (va, vb) = sys_edge_vars(sys, k);
@@ -487,7 +503,6 @@ fn currents_settled(sys: &System, edges: &Edges, tol: &Tol, vhat: &[f64], w: &mu
         if d <= tol.reltol * node + tol.abstol {
             continue;
         }
-        let at = if edges.cc[k] { vhat[k] } else { w.v[k] };
         let dv = rounding(sys, &w.y, k);
         let i0 = edges.value(k, at);
         let res = (edges.value(k, at + dv) - i0)
@@ -498,8 +513,7 @@ fn currents_settled(sys: &System, edges: &Edges, tol: &Tol, vhat: &[f64], w: &mu
         }
         if debug() {
             eprintln!(
-                "  unsettled edge {k}: i {a:e} prev {b:e} node scale {node:e} v {:e} resolution {res:e}",
-                w.v[k]
+                "  unsettled edge {k}: i {a:e} linearised {b:e} node scale {node:e} v {at:e} resolution {res:e}",
             );
         }
         ok = false;

@@ -23,7 +23,13 @@ fn circuit(text: &str) -> Circuit {
 }
 
 /// Tight tolerances for accuracy tests.
-const TIGHT: &str = ".options reltol=1e-11 vntol=1e-13 abstol=1e-14\n";
+/// Tolerances that imply the 1e-8 relative accuracy the tests below check at
+/// every point, including ζ = 10⁻¹²: Newton stops once the KCL residual and
+/// every tension error are below abstol + reltol·scale and vntol +
+/// reltol·|v|, so vntol must be ≪ 10⁻⁸·|v| at the smallest tension swept.
+/// (With vntol = 10⁻¹³ a tension error of 10⁻¹³ at ζ = 10⁻⁹ — 10⁻⁴ relative —
+/// is within tolerance; an extra confirming iteration used to hide that.)
+const TIGHT: &str = ".options reltol=1e-11 vntol=1e-20 abstol=1e-22\n";
 
 /// Every operating point must meet its own KCL tolerance.
 fn assert_kcl(s: &OpSolution) {
