@@ -462,63 +462,91 @@ fn residual_ok(tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64]) -> bool {
     true
 }
 
-/// SPICE's device-current test (as in its diode and BJT `convTest`): every
-/// voltage-controlled edge's current at the new iterate agrees with the
-/// linearisation the step was computed from, i_prev + g_prev·(v − v_prev),
-/// within `reltol·max(|i|, I_node) + abstol`, where I_node is the total
-/// current at the less busy end of the edge (an edge carrying a tiny current
-/// is settled when its error is negligible for the KCL of its nodes). An
-/// error no larger than what one rounding error of the edge's tension would
-/// cause, |ψ(v ± δv) − ψ(v)| with δv = 8ε·(|y_a| + |y_b|) the rounding error
-/// of a tension computed from node potentials, also counts as settled: the
-/// potentials cannot determine the current more finely. (A power-law edge
-/// with α = 0.3 and w = 3 carries 10⁻⁴ A at 10⁻¹⁴ V; in a network at a few
-/// volts its current is fixed only to about 10⁻⁴ A.) Current-controlled
-/// edges satisfy their linearisation by construction (their current is the
-/// linearised one and v̂ = ψ⁻¹(i)); their counterpart is the tension test
-/// |v − v̂| of `residual_ok`. Records this evaluation as the next one's
+/// SPICE's device-current tests, each within `reltol·max(|i|, I_node) +
+/// abstol`, where I_node is the total current at the less busy end of the
+/// edge (an edge carrying a tiny current is settled when its error is
+/// negligible for the KCL of its nodes):
+/// - a voltage-controlled edge's current at the new iterate agrees with the
+///   linearisation the step was computed from, i_prev + g_prev·(v − v_prev)
+///   (SPICE's diode `convTest`);
+/// - a current-controlled edge's current is an unknown of the mixed system:
+///   it changed by at most the tolerance since the previous iterate
+///   (SPICE's test of branch-current unknowns), or its branch equation holds
+///   to first order in current terms, |ψ'(v̂)·(v − v̂)| within the tolerance.
+///
+/// A change no larger than what one rounding error of the edge's tension
+/// would cause, |ψ(v ± δv) − ψ(v)| with δv = 8ε·(|y_a| + |y_b|) the rounding
+/// error of a tension computed from node potentials, also counts as settled:
+/// the potentials cannot determine the current more finely. (A power-law
+/// edge with α = 0.3 and w = 3 carries 10⁻⁴ A at 10⁻¹⁴ V; in a network at a
+/// few volts its current is fixed only to about 10⁻⁴ A.) Finally KCL closes
+/// the test: an unsettled edge that is the only unsettled one at its less
+/// busy end is fixed there, within that node's KCL tolerance (its own
+/// I_node tolerance), by the settled currents of the other edges. In a
+/// series chain whose tension crosses zero this is the edge at rounding-
+/// level tension, whose node tension says nothing about its current, next
+/// to a settled partner. Records this evaluation as the next one's
 /// linearisation point.
 fn currents_settled(sys: &System, edges: &Edges, tol: &Tol, vhat: &[f64], w: &mut Work) -> bool {
-    let mut ok = true;
+    let mut unsettled: Vec<(usize, Option<usize>)> = Vec::new();
     for k in 0..w.i.len() {
-        let at = if edges.cc[k] { vhat[k] } else { w.v[k] };
+        let cc = edges.cc[k];
+        let at = if cc { vhat[k] } else { w.v[k] };
         let a = w.i[k];
-        let b = w.iprev[k] + w.gprev[k] * (at - w.vprev[k]);
+        // A current-controlled edge's current is an unknown of the mixed
+        // system (SPICE's test for branch currents: the change since the
+        // previous iterate); a voltage-controlled one is tested against its
+        // linearisation.
+        let b = if cc {
+            w.iprev[k]
+        } else {
+            w.iprev[k] + w.gprev[k] * (at - w.vprev[k])
+        };
         w.iprev[k] = a;
         w.gprev[k] = w.g[k];
         w.vprev[k] = at;
-        if !ok || edges.cc[k] {
-            continue;
-        }
-        let d = (a - b).abs();
-        if d <= tol.reltol * a.abs().max(b.abs()) + tol.abstol {
-            continue;
-        }
         let (va, vb) = sys_edge_vars(sys, k);
-        let node = match (va, vb) {
-            (Some(x), Some(y)) => w.scale[x].min(w.scale[y]),
-            (Some(x), None) | (None, Some(x)) => w.scale[x],
-            (None, None) => 0.0,
+        let (node, end) = match (va, vb) {
+            (Some(x), Some(y)) if w.scale[y] < w.scale[x] => (w.scale[y], Some(y)),
+            (Some(x), Some(_)) | (Some(x), None) | (None, Some(x)) => (w.scale[x], Some(x)),
+            (None, None) => (0.0, None),
         };
-        if d <= tol.reltol * node + tol.abstol {
+        let d = (a - b).abs();
+        let itol = tol.reltol * node.max(a.abs()).max(b.abs()) + tol.abstol;
+        if d <= itol || cc && (w.g[k] * (w.v[k] - at)).abs() <= itol {
             continue;
         }
         let dv = rounding(sys, &w.y, k);
-        let i0 = edges.value(k, at);
-        let res = (edges.value(k, at + dv) - i0)
+        let res = (edges.value(k, at + dv) - a)
             .abs()
-            .max((edges.value(k, at - dv) - i0).abs());
+            .max((edges.value(k, at - dv) - a).abs());
         if d <= res {
             continue;
         }
-        if debug() {
+        unsettled.push((k, end));
+    }
+    if unsettled.is_empty() {
+        return true;
+    }
+    // Unsettled edges per variable (both ends count).
+    let mut count = std::collections::HashMap::new();
+    for &(k, _) in &unsettled {
+        let (va, vb) = sys_edge_vars(sys, k);
+        for v in [va, vb].into_iter().flatten() {
+            *count.entry(v).or_insert(0usize) += 1;
+        }
+    }
+    unsettled.retain(|&(k, end)| {
+        let keep = end.is_none_or(|v| count[&v] > 1);
+        if keep && debug() {
             eprintln!(
-                "  unsettled edge {k}: i {a:e} linearised {b:e} node scale {node:e} v {at:e} resolution {res:e}",
+                "  unsettled edge {k}: cc {} i {:e} v̂ {:e} node tension {:e}",
+                edges.cc[k], w.i[k], vhat[k], w.v[k]
             );
         }
-        ok = false;
-    }
-    ok
+        keep
+    });
+    unsettled.is_empty()
 }
 
 /// Rounding error of edge k's tension computed from the potentials y.
@@ -578,13 +606,11 @@ pub fn hybrid(
                 residual_ok(tol, edges, w, &st.vhat)
             );
         }
-        if last_step_small
-            && settled
-            && iter >= opts.min_iter
-            && residual_ok(tol, edges, w, &st.vhat)
-        {
-            rep.converged = true;
-            break;
+        if last_step_small && iter >= opts.min_iter && residual_ok(tol, edges, w, &st.vhat) {
+            if settled {
+                rep.converged = true;
+                break;
+            }
         }
         if iter == opts.max_iter {
             break;

@@ -23,13 +23,16 @@ fn circuit(text: &str) -> Circuit {
 }
 
 /// Tight tolerances for accuracy tests.
-/// Tolerances that imply the 1e-8 relative accuracy the tests below check at
-/// every point, including ζ = 10⁻¹²: Newton stops once the KCL residual and
-/// every tension error are below abstol + reltol·scale and vntol +
-/// reltol·|v|, so vntol must be ≪ 10⁻⁸·|v| at the smallest tension swept.
-/// (With vntol = 10⁻¹³ a tension error of 10⁻¹³ at ζ = 10⁻⁹ — 10⁻⁴ relative —
-/// is within tolerance; an extra confirming iteration used to hide that.)
-const TIGHT: &str = ".options reltol=1e-11 vntol=1e-20 abstol=1e-22\n";
+const TIGHT: &str = ".options reltol=1e-11 vntol=1e-13 abstol=1e-14\n";
+
+/// Tolerances that imply the 1e-8 relative accuracy the power-chain tests
+/// check at every point, including ζ = 10⁻¹²: Newton stops once the KCL
+/// residual and every tension error are below abstol + reltol·scale and
+/// vntol + reltol·|v|, so vntol must be ≪ 10⁻⁸·|v| at the smallest tension
+/// swept. (With vntol = 10⁻¹³ a tension error of 10⁻¹³ at ζ = 10⁻⁹ — 10⁻⁴
+/// relative — is within tolerance; an extra confirming iteration used to
+/// hide that.)
+const TIGHT_NEAR_ZERO: &str = ".options reltol=1e-11 vntol=1e-20 abstol=1e-22\n";
 
 /// Every operating point must meet its own KCL tolerance.
 fn assert_kcl(s: &OpSolution) {
@@ -142,8 +145,10 @@ fn sec5_path_matches_series_closed_form() {
     // The bundled section V network: only the v1–v4 path e1–e3 carries
     // current, so F_e is the series combination ζ = Σ (μ/w_k)^{1/α_k}.
     // Tolerance 1e-8 relative at every point, including points near ζ = 0.
-    let text = sncircuit_model::gen::paper_sec5()
-        .replace(".options reltol=1e-6 abstol=1e-12 vntol=1e-9", TIGHT.trim());
+    let text = sncircuit_model::gen::paper_sec5().replace(
+        ".options reltol=1e-6 abstol=1e-12 vntol=1e-9",
+        TIGHT_NEAR_ZERO.trim(),
+    );
     let c = circuit(&text);
     let (w, a) = ([3.0, 2.0, 4.0], [0.4, 0.5, 0.2]);
     let mut values = grid(-100.0, 100.0, Some(201), None).unwrap();
@@ -179,7 +184,7 @@ fn power_chains_with_every_alpha() {
                 a[k]
             ));
         }
-        text.push_str(TIGHT);
+        text.push_str(TIGHT_NEAR_ZERO);
         let c = circuit(&text);
         let pts = alg1(
             &c,
