@@ -606,11 +606,13 @@ pub fn hybrid(
                 residual_ok(tol, edges, w, &st.vhat)
             );
         }
-        if last_step_small && iter >= opts.min_iter && residual_ok(tol, edges, w, &st.vhat) {
-            if settled {
-                rep.converged = true;
-                break;
-            }
+        if last_step_small
+            && settled
+            && iter >= opts.min_iter
+            && residual_ok(tol, edges, w, &st.vhat)
+        {
+            rep.converged = true;
+            break;
         }
         if iter == opts.max_iter {
             break;
