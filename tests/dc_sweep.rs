@@ -560,6 +560,73 @@ fn sweep_json_summary() {
     assert_eq!(Csv::read(&dir.path().join("fe.csv")).rows.len(), 3);
 }
 
+/// The sweep target of issue 3 (≤ 3 numeric factorisations per point on
+/// average) on a 2 000-node power-law network, with its accuracy. A point
+/// whose predictor is within tolerance converges after one Newton step, and
+/// the edges the device-current test leaves unsettled (chains whose tension
+/// crosses zero between points) are settled by local relaxation instead of
+/// more factorisations: 1.48 per point when written (2.28 before either).
+/// Factorisation counts are deterministic, so this is no timing test. The
+/// error bound 10⁻⁶·max|μ| (measured 3.7·10⁻⁹, reltol 10⁻³) is what a
+/// converged point must meet; an accepted point whose branch equations are
+/// off within vntol, the hole an early version of the relaxation had, gave
+/// 6·10⁻⁴ on the 10⁵-node network.
+#[test]
+fn random_sweep_takes_at_most_3_factorizations_per_point_and_stays_accurate() {
+    let dir = tempfile::tempdir().unwrap();
+    run_in(
+        dir.path(),
+        &[
+            "gen",
+            "random",
+            "--nodes",
+            "2000",
+            "--avg-degree",
+            "3",
+            "--seed",
+            "1",
+            "--sources",
+            "2",
+            "--families",
+            "power",
+            "-o",
+            "net.cir",
+        ],
+    )
+    .ok();
+    let sweep = |out: &str, extra: &[&str]| {
+        let mut args = vec![
+            "dc", "sweep", "n1", "n1000", "-10", "10", "--points", "201", "--json", "-o", out,
+            "net.cir",
+        ];
+        args.extend_from_slice(extra);
+        let r = run_in(dir.path(), &args);
+        r.ok();
+        (r.json(), Csv::read(&dir.path().join(out)).column("mu"))
+    };
+    let (js, mu) = sweep("sw.csv", &[]);
+    let (_, reference) = sweep(
+        "ref.csv",
+        &["--reltol", "1e-10", "--vntol", "1e-13", "--abstol", "1e-15"],
+    );
+    let f = js["factorizations_per_point"].as_f64().unwrap();
+    assert!(
+        f <= 3.0,
+        "{f} factorisations per sweep point (measured 1.48)"
+    );
+    let scale = reference.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let err = mu
+        .iter()
+        .zip(&reference)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f64, f64::max)
+        / scale;
+    assert!(
+        err <= 1e-6,
+        "sweep error {err:e} of max|μ| (measured 3.7e-9)"
+    );
+}
+
 /// Regression guard for the large-sweep slowdown fixed on 2026-12-15. On
 /// this 3·10⁴-node power-law network some edges settle at 10⁻¹¹–10⁻¹⁴ V
 /// while they carry 10⁻⁴ A. With the slope cap at 10⁻³·vntol, and a

@@ -561,4 +561,41 @@ impl System {
         let e = &self.edges[k];
         (e.na.map(|x| x as usize), e.nb.map(|x| x as usize))
     }
+
+    /// The unknowns at the ends of edge k (None: fixed, or both ends in one
+    /// group).
+    #[inline]
+    pub fn edge_vars(&self, k: usize) -> (Option<usize>, Option<usize>) {
+        let e = &self.edges[k];
+        if e.va == e.vb {
+            return (None, None);
+        }
+        (e.va.map(|x| x as usize), e.vb.map(|x| x as usize))
+    }
+
+    /// The edges at each unknown's group, CSR: the edges of unknown v are
+    /// `edges[start[v]..start[v + 1]]`. An edge with both ends in one group
+    /// is left out (it carries no current out of the group).
+    pub fn var_edges(&self) -> (Vec<u32>, Vec<u32>) {
+        let mut start = vec![0u32; self.nvar + 1];
+        for k in 0..self.edges.len() {
+            let (a, b) = self.edge_vars(k);
+            for v in [a, b].into_iter().flatten() {
+                start[v + 1] += 1;
+            }
+        }
+        for v in 0..self.nvar {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut edges = vec![0u32; start[self.nvar] as usize];
+        for k in 0..self.edges.len() {
+            let (a, b) = self.edge_vars(k);
+            for v in [a, b].into_iter().flatten() {
+                edges[fill[v] as usize] = k as u32;
+                fill[v] += 1;
+            }
+        }
+        (start, edges)
+    }
 }
