@@ -607,6 +607,14 @@ fn relax(
     }
     .run(st, w);
     w.adj = Some(adj);
+    // The step test, over every move (block shifts are bracketed by it; the
+    // moves along a block's tree are not).
+    ok = ok
+        && st
+            .x
+            .iter()
+            .zip(&save.0)
+            .all(|(x, x0)| (x - x0).abs() <= tol.reltol * x0.abs() + tol.vntol);
     if ok {
         ok = evaluate(sys, edges, st, extra, w).is_none() && residual_ok(tol, edges, w, &st.vhat);
     }
