@@ -560,6 +560,32 @@ fn sweep_json_summary() {
     assert_eq!(Csv::read(&dir.path().join("fe.csv")).rows.len(), 3);
 }
 
+/// `sncircuit gen random` with power-law edges (the benchmark networks of
+/// `bench/run.py`), written to `net.cir` in `dir`.
+fn gen_power_network(dir: &std::path::Path, nodes: usize) {
+    let n = nodes.to_string();
+    run_in(
+        dir,
+        &[
+            "gen",
+            "random",
+            "--nodes",
+            &n,
+            "--avg-degree",
+            "3",
+            "--seed",
+            "1",
+            "--sources",
+            "2",
+            "--families",
+            "power",
+            "-o",
+            "net.cir",
+        ],
+    )
+    .ok();
+}
+
 /// The sweep target of issue 3 (≤ 3 numeric factorisations per point on
 /// average) on a 2 000-node power-law network, with its accuracy. A point
 /// whose predictor is within tolerance converges after one Newton step, and
@@ -574,26 +600,7 @@ fn sweep_json_summary() {
 #[test]
 fn random_sweep_takes_at_most_3_factorizations_per_point_and_stays_accurate() {
     let dir = tempfile::tempdir().unwrap();
-    run_in(
-        dir.path(),
-        &[
-            "gen",
-            "random",
-            "--nodes",
-            "2000",
-            "--avg-degree",
-            "3",
-            "--seed",
-            "1",
-            "--sources",
-            "2",
-            "--families",
-            "power",
-            "-o",
-            "net.cir",
-        ],
-    )
-    .ok();
+    gen_power_network(dir.path(), 2000);
     let sweep = |out: &str, extra: &[&str]| {
         let mut args = vec![
             "dc", "sweep", "n1", "n1000", "-10", "10", "--points", "201", "--json", "-o", out,
@@ -640,26 +647,7 @@ fn random_sweep_takes_at_most_3_factorizations_per_point_and_stays_accurate() {
 #[ignore = "slow in debug builds (3·10⁴ nodes); run with --release -- --ignored"]
 fn large_random_sweep_needs_few_newton_iterations_per_point() {
     let dir = tempfile::tempdir().unwrap();
-    run_in(
-        dir.path(),
-        &[
-            "gen",
-            "random",
-            "--nodes",
-            "30000",
-            "--avg-degree",
-            "3",
-            "--seed",
-            "1",
-            "--sources",
-            "2",
-            "--families",
-            "power",
-            "-o",
-            "net.cir",
-        ],
-    )
-    .ok();
+    gen_power_network(dir.path(), 30000);
     let r = run_in(
         dir.path(),
         &[
