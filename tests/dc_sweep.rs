@@ -639,8 +639,9 @@ fn random_sweep_takes_at_most_3_factorizations_per_point_and_stays_accurate() {
 /// while they carry 10⁻⁴ A. With the slope cap at 10⁻³·vntol, and a
 /// device-current test that ignored the rounding of such tensions, some
 /// points took 38–56 Newton iterations: 9.0 per point over 41 points. The
-/// fixed engine takes 6.1. The bound 7 leaves room for harmless changes and
-/// catches the regression. Iteration counts are deterministic, so this is no
+/// fixed engine took 6.1, and 3.9 since the device-current test compares
+/// with the linearisation and unsettled edges are relaxed locally. The bound
+/// 7 leaves room for harmless changes and catches the regression. Iteration counts are deterministic, so this is no
 /// timing test. It is ignored only because a debug build takes minutes: run
 /// it with `cargo test --release --test dc_sweep -- --ignored`.
 #[test]
