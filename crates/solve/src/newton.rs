@@ -657,8 +657,8 @@ impl Relax<'_> {
         self.tol.abstol + self.tol.reltol * w.scale[v]
     }
 
-    /// Sets edge e's current to i, its node tension to v (and v̂ = v when
-    /// `at_node`), keeping the residuals of both ends in step.
+    /// Sets edge e's current to i and its node tension and v̂ to v, keeping
+    /// the residuals of both ends in step.
     fn set_edge(&self, st: &mut State, w: &mut Work, e: usize, v: f64, i: f64) {
         let di = i - w.i[e];
         let (a, b) = self.sys.edge_vars(e);
