@@ -498,7 +498,8 @@ fn residual_ok(tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64]) -> bool {
 /// to a settled partner. Records this evaluation as the next one's
 /// linearisation point.
 fn currents_settled(sys: &System, edges: &Edges, tol: &Tol, vhat: &[f64], w: &mut Work) -> bool {
-    let mut unsettled: Vec<(usize, Option<usize>)> = Vec::new();
+    let mut unsettled = std::mem::take(&mut w.unsettled);
+    unsettled.clear();
     for k in 0..w.i.len() {
         let cc = edges.cc[k];
         let at = if cc { vhat[k] } else { w.v[k] };
@@ -515,7 +516,7 @@ fn currents_settled(sys: &System, edges: &Edges, tol: &Tol, vhat: &[f64], w: &mu
         w.iprev[k] = a;
         w.gprev[k] = w.g[k];
         w.vprev[k] = at;
-        let (va, vb) = sys_edge_vars(sys, k);
+        let (va, vb) = sys.edge_vars(k);
         let (node, end) = match (va, vb) {
             (Some(x), Some(y)) if w.scale[y] < w.scale[x] => (w.scale[y], Some(y)),
             (Some(x), Some(_)) | (Some(x), None) | (None, Some(x)) => (w.scale[x], Some(x)),
@@ -535,28 +536,26 @@ fn currents_settled(sys: &System, edges: &Edges, tol: &Tol, vhat: &[f64], w: &mu
         }
         unsettled.push((k, end));
     }
-    if unsettled.is_empty() {
-        w.unsettled.clear();
-        return true;
-    }
-    // Unsettled edges per variable (both ends count).
-    let mut count = std::collections::HashMap::new();
-    for &(k, _) in &unsettled {
-        let (va, vb) = sys_edge_vars(sys, k);
-        for v in [va, vb].into_iter().flatten() {
-            *count.entry(v).or_insert(0usize) += 1;
+    if !unsettled.is_empty() {
+        // Unsettled edges per variable (both ends count).
+        let mut count = std::collections::HashMap::new();
+        for &(k, _) in &unsettled {
+            let (va, vb) = sys.edge_vars(k);
+            for v in [va, vb].into_iter().flatten() {
+                *count.entry(v).or_insert(0usize) += 1;
+            }
         }
+        unsettled.retain(|&(k, end)| {
+            let keep = end.is_none_or(|v| count[&v] > 1);
+            if keep && debug() {
+                eprintln!(
+                    "  unsettled edge {k}: cc {} i {:e} v̂ {:e} node tension {:e}",
+                    edges.cc[k], w.i[k], vhat[k], w.v[k]
+                );
+            }
+            keep
+        });
     }
-    unsettled.retain(|&(k, end)| {
-        let keep = end.is_none_or(|v| count[&v] > 1);
-        if keep && debug() {
-            eprintln!(
-                "  unsettled edge {k}: cc {} i {:e} v̂ {:e} node tension {:e}",
-                edges.cc[k], w.i[k], vhat[k], w.v[k]
-            );
-        }
-        keep
-    });
     let ok = unsettled.is_empty();
     w.unsettled = unsettled;
     ok
@@ -785,6 +784,18 @@ impl Relax<'_> {
                 .iter()
                 .map(|&(u, _)| self.rtol(w, u))
                 .fold(f64::INFINITY, f64::min);
+        // The edges leaving the block, with the sign of their current out of
+        // it: they carry the common shift.
+        let bnd: Vec<(usize, f64)> = block
+            .iter()
+            .flat_map(|&(u, _)| self.inc(u).iter().map(move |&e| (e as usize, u)))
+            .filter(|&(e, u)| {
+                let (a, b) = self.sys.edge_vars(e);
+                let o = if a == Some(u) { b } else { a };
+                !o.is_some_and(inb)
+            })
+            .map(|(e, u)| (e, self.sign(e, u)))
+            .collect();
         for _pass in 0..4 {
             // (1) A common shift zeroes the block's total KCL.
             let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
@@ -798,16 +809,6 @@ impl Relax<'_> {
                 return false;
             }
             let total: f64 = block.iter().map(|&(u, _)| w.r[u]).sum();
-            let bnd: Vec<(usize, f64)> = block
-                .iter()
-                .flat_map(|&(u, _)| self.inc(u).iter().map(move |&e| (e as usize, u)))
-                .filter(|&(e, u)| {
-                    let (a, b) = self.sys.edge_vars(e);
-                    let o = if a == Some(u) { b } else { a };
-                    !o.is_some_and(inb)
-                })
-                .map(|(e, u)| (e, self.sign(e, u)))
-                .collect();
             let f = |d: f64| -> (f64, f64) {
                 let (mut fv, mut fp) = (total, 0.0);
                 for &(e, s) in &bnd {
@@ -1079,24 +1080,13 @@ pub fn debug() -> bool {
 
 fn cc_rhs(sys: &System, k: usize, d: f64, rhs: &mut [f64]) {
     // The linearised CC current i + g(v − v̂) + g δv adds g(v − v̂) leaving a.
-    let (va, vb) = sys_edge_vars(sys, k);
+    let (va, vb) = sys.edge_vars(k);
     if let Some(a) = va {
         rhs[a] -= d;
     }
     if let Some(b) = vb {
         rhs[b] += d;
     }
-}
-
-#[inline]
-fn sys_edge_vars(sys: &System, k: usize) -> (Option<usize>, Option<usize>) {
-    let (na, nb) = sys.edge_nodes(k);
-    let va = na.and_then(|n| sys.node_var[n]).map(|x| x as usize);
-    let vb = nb.and_then(|n| sys.node_var[n]).map(|x| x as usize);
-    if va.is_some() && va == vb {
-        return (None, None);
-    }
-    (va, vb)
 }
 
 /// Evaluates the merit at x + t·dx (trial buffers of `w`).

@@ -567,9 +567,6 @@ impl System {
     #[inline]
     pub fn edge_vars(&self, k: usize) -> (Option<usize>, Option<usize>) {
         let e = &self.edges[k];
-        if e.va == e.vb {
-            return (None, None);
-        }
         (e.va.map(|x| x as usize), e.vb.map(|x| x as usize))
     }
 
