@@ -13,7 +13,7 @@ use std::path::Path;
 
 fn summary(r: &SweepResult, what: &str) -> String {
     let mut s = format!(
-        "{what}: {} points, {} Newton iterations ({:.2}/point), {} factorizations ({:.2}/point), first point by {}, max KCL residual {:.2e} A{}\n",
+        "{what}: {} points, {} Newton iterations ({:.2}/point), {} factorizations ({:.2}/point), first point by {}, max KCL residual {:.2e} A ({:.1e} of the tolerance at worst){}\n",
         r.points.len(),
         r.newton_iterations,
         r.iterations_per_point(),
@@ -21,10 +21,17 @@ fn summary(r: &SweepResult, what: &str) -> String {
         r.factorizations_per_point(),
         r.first.strategy.name(),
         r.max_residual,
+        r.max_normalized_residual,
         if r.arclength { ", pseudo-arclength continuation" } else { "" }
     );
     if r.refined_points > 0 {
         let _ = writeln!(s, "  {} step(s) needed refinement", r.refined_points);
+    }
+    for (a, b) in &r.jumps {
+        let _ = writeln!(
+            s,
+            "  note: arclength continuation stalled at {a:e}; crossed to {b} by Newton at fixed value (a fold in between would not be traced)"
+        );
     }
     s
 }
@@ -167,7 +174,10 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
             "factorizations_per_point": r.factorizations_per_point(),
             "iterations_per_point": r.iterations_per_point(),
             "max_residual": r.max_residual,
+            "max_normalized_residual": r.max_normalized_residual,
+            "normalized_residuals": r.points.iter().map(|p| p.kcl).collect::<Vec<_>>(),
             "arclength": r.arclength,
+            "jumps": r.jumps,
             "folds": r.folds,
             "pins": r.first.pins.iter().map(|p| serde_json::json!({
                 "nodes": p.nodes.iter().map(|&i| c.nodes[i].name.clone()).collect::<Vec<_>>(),

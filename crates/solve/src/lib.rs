@@ -13,6 +13,8 @@
 // and `!(x > 0.0)` is used on purpose so that NaN fails the test.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod feasible;
+pub mod graph;
 pub mod linsys;
 pub mod newton;
 pub mod op;
@@ -20,3 +22,4 @@ pub mod prune;
 pub mod sweep;
 pub mod system;
 pub mod tran;
+pub mod verify;

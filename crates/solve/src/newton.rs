@@ -114,6 +114,22 @@ impl Edges {
         }
     }
 
+    /// At DC, an edge whose two ends are held at a fixed difference by
+    /// voltage sources (an edge in parallel with a source, such as an
+    /// attacker edge between an Algorithm 1 sweep's terminals) contributes a
+    /// constant to KCL and a constant to the total cocontent: it does not
+    /// spoil the uniqueness of the operating point nor the convexity the
+    /// cocontent Newton iteration relies on. Counts such edges as monotone.
+    pub fn fixed_tension_is_monotone(&mut self, sys: &System) {
+        for k in 0..self.monotone.len() {
+            let (a, b) = sys.edge_vars(k);
+            if a == b {
+                self.monotone[k] = true;
+            }
+        }
+        self.all_monotone = self.monotone.iter().all(|m| *m);
+    }
+
     /// (ψ(v), ψ'(v)) of edge k.
     #[inline]
     fn eval_slope(&self, k: usize, v: f64) -> (f64, f64) {
@@ -207,6 +223,8 @@ pub struct Work {
     pub g: Vec<f64>,
     pub r: Vec<f64>,
     pub scale: Vec<f64>,
+    /// The rounding error of each residual ([`System::rounding_floor`]).
+    pub floor: Vec<f64>,
     pub dx: Vec<f64>,
     pub values: Vec<f64>,
     xt: Vec<f64>,
@@ -242,6 +260,7 @@ impl Work {
             g: vec![0.0; e],
             r: vec![0.0; n],
             scale: vec![0.0; n],
+            floor: vec![0.0; n],
             dx: vec![0.0; n],
             values: vec![0.0; sys.pattern.nnz()],
             xt: vec![0.0; n],
@@ -291,8 +310,8 @@ fn add_extra(sys: &System, extra: &Extra, x: &[f64], y: &[f64], r: &mut [f64], s
             // its two terms, sets the scale of the relative KCL test.
             let t = extra.diag[k] * x[k] - extra.rhs[k];
             r[k] += t;
-            scale[k] +=
-                t.abs() + extra.floor_ratio * ((extra.diag[k] * x[k]).abs() + extra.rhs[k].abs());
+            scale[k] = scale[k].max(t.abs())
+                + extra.floor_ratio * ((extra.diag[k] * x[k]).abs() + extra.rhs[k].abs());
         }
     }
     if extra.shunt != 0.0 {
@@ -300,7 +319,7 @@ fn add_extra(sys: &System, extra: &Extra, x: &[f64], y: &[f64], r: &mut [f64], s
             if let Some(v) = sys.node_var[n] {
                 let t = extra.shunt * yn;
                 r[v as usize] += t;
-                scale[v as usize] += t.abs();
+                scale[v as usize] = scale[v as usize].max(t.abs());
             }
         }
     }
@@ -332,6 +351,7 @@ pub fn evaluate(
         w.g[k] = if g.is_finite() { g } else { 0.0 };
     }
     sys.residual(&w.i, &mut w.r, &mut w.scale);
+    sys.rounding_floor(&w.i, &w.g, &edges.cc, &w.y, &mut w.floor);
     add_extra(sys, extra, &st.x, &w.y, &mut w.r, &mut w.scale);
     bad
 }
@@ -458,7 +478,7 @@ pub fn merit_at(
 /// Whether the current evaluation meets the residual tolerances.
 fn residual_ok(tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64]) -> bool {
     for (k, &r) in w.r.iter().enumerate() {
-        if r.abs() > tol.abstol + tol.reltol * w.scale[k] {
+        if r.abs() > tol.abstol + tol.reltol * w.scale[k] + w.floor[k] {
             return false;
         }
     }
@@ -653,7 +673,7 @@ impl Relax<'_> {
     }
 
     fn rtol(&self, w: &Work, v: usize) -> f64 {
-        self.tol.abstol + self.tol.reltol * w.scale[v]
+        self.tol.abstol + self.tol.reltol * w.scale[v] + w.floor[v]
     }
 
     /// Sets edge e's current to i and its node tension and v̂ to v, keeping
@@ -934,6 +954,19 @@ pub struct HybridOpts {
     pub current_test: bool,
 }
 
+/// DC Newton runs stop when the KCL residual is below this fraction of the
+/// acceptance tolerance reltol·max|i| + abstol ([`crate::verify`]).
+/// SPICE over-solves by taking at least two full Newton iterations per
+/// point, so its last iterate is typically far inside the tolerance; the
+/// cheap paths here (a sweep's predictor within tolerance, chord steps,
+/// local relaxation) land just inside it instead. Measured with
+/// `dc sweep v1 v4 -100 100 --points 401` on the section V network at
+/// SPICE's default tolerances (docs/benchmarks.md): worst relative error
+/// against the closed form 5.1e-4 at margin 1, 1.1e-4 at 0.1 (ngspice
+/// 2.7e-4); on the 10⁴-node power-law sweep 1.8e-7 → 9.0e-10 for 1.65 → 2.01
+/// factorisations per point.
+pub const DC_RESIDUAL_MARGIN: f64 = 0.1;
+
 /// Hybrid Newton from `st`. On return `st` and `w` hold the last iterate
 /// and its evaluation.
 pub fn hybrid(
@@ -954,6 +987,17 @@ pub fn hybrid(
     let reuse = opts.reuse && w.lin.reuse_pays();
     let mut use_old_factor = reuse && w.factored;
     let mut last_step_small = opts.min_iter == 0;
+    // At DC the residual is driven below DC_RESIDUAL_MARGIN times the
+    // acceptance tolerance (see the constant).
+    let rtol = if opts.current_test {
+        Tol {
+            reltol: tol.reltol * DC_RESIDUAL_MARGIN,
+            abstol: tol.abstol * DC_RESIDUAL_MARGIN,
+            ..*tol
+        }
+    } else {
+        *tol
+    };
     for iter in 0..=opts.max_iter {
         if let Some(b) = evaluate(sys, edges, st, extra, w) {
             rep.nonfinite_edge = Some(b);
@@ -970,8 +1014,8 @@ pub fn hybrid(
         }
         if last_step_small
             && iter >= opts.min_iter
-            && residual_ok(tol, edges, w, &st.vhat)
-            && (settled || extra.is_empty() && relax(sys, edges, st, extra, tol, w))
+            && residual_ok(&rtol, edges, w, &st.vhat)
+            && (settled || extra.is_empty() && relax(sys, edges, st, extra, &rtol, w))
         {
             rep.converged = true;
             break;

@@ -7,6 +7,7 @@ use crate::newton::{
     cocontent_newton, evaluate, hybrid, Edges, Extra, HybridOpts, Report, State, Tol, Work,
 };
 use crate::system::{Pin, SweepParam, System, SystemError};
+use crate::verify::{self, DcState, Kcl, Topology};
 use sncircuit_model::Circuit;
 
 /// The strategy that produced an operating point.
@@ -63,10 +64,16 @@ pub struct OpSolution {
     pub strategy: Strategy,
     pub iterations: usize,
     pub factorizations: usize,
-    /// max |KCL residual| (A) over the unknowns.
+    /// max |KCL residual| (A) over the circuit's nodes, recomputed at the
+    /// returned state ([`crate::verify`]).
     pub residual_abs: f64,
-    /// KCL residual relative to the sum of |currents| at that node.
+    /// max over nodes of the KCL residual relative to the largest current
+    /// at that node.
     pub residual_rel: f64,
+    /// The acceptance test at the returned state: worst normalised KCL
+    /// residual |Σ i| / (reltol·max|i| + abstol) over nodes and worst
+    /// normalised branch error over edges, both ≤ 1.
+    pub kcl: Kcl,
     /// max |v − ψ⁻¹(μ)| over current-controlled edges (V).
     pub branch_mismatch: f64,
     pub tolerances: Tol,
@@ -102,14 +109,14 @@ pub struct Failure {
 impl std::fmt::Display for Failure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(f, "{}", self.message)?;
-        writeln!(f, "  final KCL residual: {:.3e} A", self.residual_abs)?;
+        write!(f, "  final KCL residual: {:.3e} A", self.residual_abs)?;
         if !self.worst_nodes.is_empty() {
             let v: Vec<String> = self
                 .worst_nodes
                 .iter()
                 .map(|(n, r)| format!("{n} ({r:.2e} A)"))
                 .collect();
-            writeln!(f, "  worst nodes: {}", v.join(", "))?;
+            write!(f, "\n  worst nodes: {}", v.join(", "))?;
         }
         if !self.worst_edges.is_empty() {
             let v: Vec<String> = self
@@ -117,7 +124,10 @@ impl std::fmt::Display for Failure {
                 .iter()
                 .map(|(n, r)| format!("{n} ({r:.2e} V)"))
                 .collect();
-            writeln!(f, "  worst edges (branch mismatch): {}", v.join(", "))?;
+            write!(f, "\n  worst edges (branch mismatch): {}", v.join(", "))?;
+        }
+        if self.attempts.is_empty() {
+            return Ok(());
         }
         let t: Vec<String> = self
             .attempts
@@ -131,7 +141,7 @@ impl std::fmt::Display for Failure {
                 )
             })
             .collect();
-        write!(f, "  tried: {}", t.join("; "))
+        write!(f, "\n  tried: {}", t.join("; "))
     }
 }
 
@@ -154,6 +164,10 @@ pub struct Dc {
     bound: f64,
     /// Set when a converged iterate was rejected for exceeding `bound`.
     unbounded: Option<(usize, f64)>,
+    /// The circuit's incidence, for the acceptance test.
+    topo: Topology,
+    /// Set when a converged iterate failed the acceptance test.
+    rejected: Option<Kcl>,
 }
 
 impl Dc {
@@ -162,7 +176,8 @@ impl Dc {
     pub fn new(c: &Circuit, prefer_root: &[usize], backend: BackendChoice) -> Result<Dc, DcError> {
         let sys = System::new_dc(c, prefer_root)?;
         let tol = Tol::dc(&c.options);
-        let edges = Edges::new(c, &tol);
+        let mut edges = Edges::new(c, &tol);
+        edges.fixed_tension_is_monotone(&sys);
         let lin = LinSolver::new(sys.pattern.clone(), backend)?;
         let work = Work::new(&sys, lin);
         let state = State {
@@ -185,6 +200,8 @@ impl Dc {
             reuse_ok: false,
             bound: c.options.divergence,
             unbounded: None,
+            topo: Topology::new(c),
+            rejected: None,
         })
     }
 
@@ -303,79 +320,123 @@ impl Dc {
             self.set_zero();
         }
         self.resync();
+        self.rejected = None;
         let mut attempts = Vec::new();
-        let none = Extra::default();
         let start = self.state.clone();
-        let itl = self.tol.itl.max(1);
         let f0 = self.work.lin.stats.factorizations;
         let mut total_iters = 0;
-
-        // 1. Newton (cocontent Newton first on monotone networks).
-        let strategy = if self.edges.all_monotone {
-            let r = cocontent_newton(
-                &self.sys,
-                &self.edges,
-                &mut self.state,
-                &none,
-                &self.tol,
-                itl,
-                &mut self.work,
-            );
-            total_iters += r.iterations;
-            Strategy::CocontentNewton
-        } else {
-            Strategy::Newton
-        };
-        let r = self.run(&none, itl);
-        total_iters += r.iterations;
-        attempts.push(attempt(strategy, &r, total_iters));
-        if self.accept(&r) {
-            return Ok(self.solution(strategy, total_iters, f0, &r, attempts));
+        let mut last: Option<Report> = None;
+        // ngspice's chain, each strategy from the same start. Every one of
+        // them ends in `accept`, the same acceptance test at the state it
+        // returns.
+        let chain = [
+            if self.edges.all_monotone {
+                Strategy::CocontentNewton
+            } else {
+                Strategy::Newton
+            },
+            Strategy::GminStepping,
+            Strategy::SourceStepping,
+            Strategy::PseudoTransient,
+        ];
+        for (j, strategy) in chain.into_iter().enumerate() {
+            if j > 0 {
+                self.state = start.clone();
+            }
+            let earlier = self.rejected.take();
+            let (r, it) = self.run_strategy(strategy);
+            total_iters += it;
+            let ok = self.accept(&r);
+            let mut a = attempt(strategy, &r, it);
+            match self.rejected {
+                Some(k) if !ok => {
+                    // Report what the test found, not what the iteration claimed.
+                    a.converged = false;
+                    a.residual_abs = k.residual_abs;
+                }
+                _ => self.rejected = earlier,
+            }
+            attempts.push(a);
+            if ok {
+                return Ok(self.solution(strategy, total_iters, f0, &r, attempts));
+            }
+            last = Some(match last {
+                None => r,
+                Some(l) => pick(l, r),
+            });
         }
-        let mut last = r;
-
-        // 2. gmin stepping: a shunt from every node to ground, relaxed to 0.
-        self.state = start.clone();
-        let (r, it) = self.gmin_stepping();
-        total_iters += it;
-        attempts.push(attempt(Strategy::GminStepping, &r, it));
-        if self.accept(&r) {
-            return Ok(self.solution(Strategy::GminStepping, total_iters, f0, &r, attempts));
+        let last = last.unwrap_or_default();
+        let is: Vec<f64> = self
+            .sys
+            .isrc
+            .iter()
+            .map(|v| v * self.sys.source_scale)
+            .collect();
+        if let Some(b) =
+            crate::feasible::bottleneck_in(&self.topo, &self.node_names, &self.edge_names, &is)
+        {
+            let mut f = self.failure(&last, attempts, &b.to_string());
+            f.message = b.to_string();
+            return Err(DcError::NoConvergence(Box::new(f)));
         }
-        last = pick(last, r);
-
-        // 3. Source stepping.
-        self.state = start.clone();
-        let (r, it) = self.source_stepping();
-        total_iters += it;
-        attempts.push(attempt(Strategy::SourceStepping, &r, it));
-        if self.accept(&r) {
-            return Ok(self.solution(Strategy::SourceStepping, total_iters, f0, &r, attempts));
-        }
-        last = pick(last, r);
-
-        // 4. Pseudo-transient continuation.
-        self.state = start;
-        let (r, it) = self.pseudo_transient();
-        total_iters += it;
-        attempts.push(attempt(Strategy::PseudoTransient, &r, it));
-        if self.accept(&r) {
-            return Ok(self.solution(Strategy::PseudoTransient, total_iters, f0, &r, attempts));
-        }
-        last = pick(last, r);
         let what = match self.unbounded {
             Some((n, v)) => format!(
                 "no DC operating point found: the iterations converge only to potentials beyond ±{:e} V (V({}) = {v:e}); the equations may have no bounded solution (e.g. a negative resistance cancelling a positive one)",
                 self.bound, self.node_names[n]
             ),
-            None => "no DC operating point found".to_string(),
+            None => match self.rejected {
+                Some(k) => format!(
+                    "no DC operating point found: the best converged iterate failed the acceptance test (KCL within reltol·max|i| + abstol at every node{}: worst {:.3e} times the tolerance{})",
+                    if k.branch_normalized > 1.0 { ", and every branch equation" } else { "" },
+                    k.worst_normalized.max(k.branch_normalized),
+                    k.worst_node
+                        .map(|n| format!(" at node {}", self.node_names[n]))
+                        .unwrap_or_default()
+                ),
+                None => "no DC operating point found".to_string(),
+            },
         };
         Err(DcError::NoConvergence(Box::new(
             self.failure(&last, attempts, &what),
         )))
     }
 
-    /// A converged run is accepted only if its potentials are bounded.
+    /// Runs one strategy of the chain from the current state; returns its
+    /// last report and the iterations it took.
+    fn run_strategy(&mut self, strategy: Strategy) -> (Report, usize) {
+        let itl = self.tol.itl.max(1);
+        match strategy {
+            Strategy::CocontentNewton | Strategy::Newton => {
+                let mut it = 0;
+                if strategy == Strategy::CocontentNewton {
+                    it += cocontent_newton(
+                        &self.sys,
+                        &self.edges,
+                        &mut self.state,
+                        &Extra::default(),
+                        &self.tol,
+                        itl,
+                        &mut self.work,
+                    )
+                    .iterations;
+                }
+                let r = self.run(&Extra::default(), itl);
+                it += r.iterations;
+                (r, it)
+            }
+            Strategy::GminStepping => self.gmin_stepping(),
+            Strategy::SourceStepping => self.source_stepping(),
+            Strategy::PseudoTransient => self.pseudo_transient(),
+            Strategy::Continuation => {
+                let r = self.polish(false, itl);
+                let it = r.iterations;
+                (r, it)
+            }
+        }
+    }
+
+    /// A converged run is accepted only if its potentials are bounded and
+    /// the state passes the acceptance test ([`Dc::check_state`]).
     fn accept(&mut self, r: &Report) -> bool {
         if !r.converged {
             return false;
@@ -396,10 +457,65 @@ impl Dc {
             self.unbounded = Some(worst);
             return false;
         }
+        let k = self.check_state();
+        if !k.ok() {
+            if crate::newton::debug() {
+                eprintln!("acceptance: converged iterate rejected: {k:?}");
+            }
+            self.rejected = Some(k);
+            return false;
+        }
         true
     }
 
-    pub fn failure(&self, r: &Report, attempts: Vec<Attempt>, what: &str) -> Failure {
+    /// The acceptance test ([`crate::verify`]) at the current state, with no
+    /// homotopy terms: KCL at every circuit node from the flows and source
+    /// currents that would be reported, and every edge's branch equation.
+    /// Leaves the state evaluated in `work`.
+    pub fn check_state(&mut self) -> Kcl {
+        let none = Extra::default();
+        if evaluate(
+            &self.sys,
+            &self.edges,
+            &mut self.state,
+            &none,
+            &mut self.work,
+        )
+        .is_some()
+        {
+            return Kcl {
+                worst_normalized: f64::INFINITY,
+                branch_normalized: f64::INFINITY,
+                residual_abs: f64::INFINITY,
+                residual_rel: f64::INFINITY,
+                ..Kcl::default()
+            };
+        }
+        let vs = self.sys.source_currents(&self.work.i);
+        let is: Vec<f64> = self
+            .sys
+            .isrc
+            .iter()
+            .map(|v| v * self.sys.source_scale)
+            .collect();
+        verify::check(
+            &self.topo,
+            &self.tol,
+            &DcState {
+                potentials: &self.work.y,
+                flows: &self.work.i,
+                vsource_currents: &vs,
+                isource_values: &is,
+            },
+            &self.edges.cc,
+        )
+    }
+
+    /// A failure report at the current state: its residual and worst nodes
+    /// are recomputed there (with no homotopy terms), not taken from the
+    /// last Newton run, which may have solved a homotopy's equations.
+    pub fn failure(&mut self, r: &Report, attempts: Vec<Attempt>, what: &str) -> Failure {
+        let kcl = self.check_state();
         let mut message = what.to_string();
         if let Some((k, v)) = r.nonfinite_edge {
             message = format!(
@@ -417,7 +533,7 @@ impl Dc {
             .enumerate()
             .map(|(k, r)| (k, r.abs()))
             .collect();
-        nodes.sort_by(|a, b| b.1.partial_cmp(&a.1).unwrap_or(std::cmp::Ordering::Equal));
+        nodes.sort_by(|a, b| b.1.total_cmp(&a.1));
         let var_name = |v: usize| -> String {
             let ns: Vec<&str> = (0..self.sys.nnodes)
                 .filter(|&n| self.sys.node_var[n] == Some(v as u32))
@@ -436,18 +552,17 @@ impl Dc {
             .filter(|&k| self.edges.cc[k])
             .map(|k| (k, (self.work.v[k] - self.state.vhat[k]).abs()))
             .collect();
-        es.sort_by(|a, b| b.1.partial_cmp(&a.1).unwrap_or(std::cmp::Ordering::Equal));
+        es.sort_by(|a, b| b.1.total_cmp(&a.1));
         let worst_edges = es
             .iter()
             .take(3)
             .filter(|x| x.1 > 0.0)
             .map(|&(k, m)| (self.edge_names[k].clone(), m))
             .collect();
-        let _ = r.residual_abs;
         Failure {
             message,
-            // From the same (last) evaluation as the worst nodes.
-            residual_abs: self.work.r.iter().fold(0.0, |a, b| a.max(b.abs())),
+            // At the same state as the worst nodes.
+            residual_abs: kcl.residual_abs,
             worst_nodes,
             worst_edges,
             attempts,
@@ -590,6 +705,9 @@ impl Dc {
             }
             last = r;
         }
+        // Out of pseudo steps: the last converged run solved a pseudo-time
+        // step (with its capacitor terms), not the DC equations.
+        last.converged = false;
         (last, iters)
     }
 
@@ -602,14 +720,7 @@ impl Dc {
         r: &Report,
         attempts: Vec<Attempt>,
     ) -> OpSolution {
-        let none = Extra::default();
-        let _ = evaluate(
-            &self.sys,
-            &self.edges,
-            &mut self.state,
-            &none,
-            &mut self.work,
-        );
+        let kcl = self.check_state();
         let w = &self.work;
         let flows = w.i.clone();
         let cocontent = (0..self.sys.nedges())
@@ -624,8 +735,9 @@ impl Dc {
             strategy,
             iterations,
             factorizations: self.work.lin.stats.factorizations - f0,
-            residual_abs: r.residual_abs,
-            residual_rel: r.residual_rel,
+            residual_abs: kcl.residual_abs,
+            residual_rel: kcl.residual_rel,
+            kcl,
             branch_mismatch: r.mismatch,
             tolerances: self.tol,
             pins: self.sys.pins.clone(),

@@ -41,6 +41,12 @@ pub struct SweepPoint {
     pub branch: usize,
     pub iterations: usize,
     pub factorizations: usize,
+    /// The acceptance test at this point ([`crate::verify`]): the worst
+    /// normalised KCL residual |Σ i| / (reltol·max|i| + abstol) over nodes,
+    /// or branch error over edges; at most 1.
+    pub kcl: f64,
+    /// max |KCL residual| (A) over the nodes at this point.
+    pub residual_abs: f64,
 }
 
 /// A turning point of the terminal relation.
@@ -61,7 +67,15 @@ pub struct SweepResult {
     /// Points that needed step refinement or a full operating-point solve.
     pub refined_points: usize,
     pub first: OpSolution,
+    /// max |KCL residual| (A) over the points and nodes, recomputed at each
+    /// accepted point.
     pub max_residual: f64,
+    /// max over the points of [`SweepPoint::kcl`].
+    pub max_normalized_residual: f64,
+    /// Where arclength continuation stalled and crossed from the first value
+    /// to the second with Newton at fixed ζ (a fold in between would not
+    /// have been traced).
+    pub jumps: Vec<(f64, f64)>,
 }
 
 impl SweepResult {
@@ -157,8 +171,7 @@ fn record_point(
     iters: usize,
     facts: usize,
 ) -> SweepPoint {
-    let none = Extra::default();
-    let _ = evaluate(&dc.sys, &dc.edges, &mut dc.state, &none, &mut dc.work);
+    let k = dc.check_state();
     let w = &dc.work;
     SweepPoint {
         value,
@@ -167,7 +180,22 @@ fn record_point(
         branch,
         iterations: iters,
         factorizations: facts,
+        kcl: k.worst_normalized.max(k.branch_normalized),
+        residual_abs: k.residual_abs,
     }
+}
+
+/// Whether a continuation run converged to a state that passes the
+/// acceptance test ([`Dc::check_state`]).
+fn accepted(dc: &mut Dc, r: &Report) -> bool {
+    r.converged && dc.check_state().ok()
+}
+
+/// The result's summary residuals from its points.
+fn finish(mut r: SweepResult) -> SweepResult {
+    r.max_residual = r.points.iter().map(|p| p.residual_abs).fold(0.0, f64::max);
+    r.max_normalized_residual = r.points.iter().map(|p| p.kcl).fold(0.0, f64::max);
+    r
 }
 
 fn natural(
@@ -179,7 +207,6 @@ fn natural(
     let mut points = Vec::with_capacity(spec.values.len());
     let mut total_iters = first.iterations;
     let mut refined = 0;
-    let mut max_res: f64 = first.residual_abs;
     let f_start = dc.lin_stats().factorizations - first.factorizations;
     points.push(record_point(
         c,
@@ -209,6 +236,11 @@ fn natural(
         };
         let mut iters = r.iterations;
         let mut rep = r;
+        // A proposal (predictor, chord steps, relaxation) stands only if
+        // the state passes the acceptance test.
+        if rep.converged && !accepted(dc, &rep) {
+            rep.converged = false;
+        }
         if !rep.converged {
             refined += 1;
             hist.clear();
@@ -234,7 +266,7 @@ fn natural(
                     let (r2, it2) = approach(dc, spec.param, from, target, 0);
                     iters += it2;
                     rep = r2;
-                    if !rep.converged {
+                    if !accepted(dc, &rep) {
                         let f = dc.failure(
                             &rep,
                             vec![],
@@ -246,7 +278,6 @@ fn natural(
             }
         }
         total_iters += iters;
-        max_res = max_res.max(rep.residual_abs);
         let facts = dc.lin_stats().factorizations - f0;
         if crate::newton::debug() {
             eprintln!(
@@ -258,7 +289,7 @@ fn natural(
         push_history(&mut hist, target, dc);
     }
     let factorizations = dc.lin_stats().factorizations - f_start;
-    Ok(SweepResult {
+    Ok(finish(SweepResult {
         points,
         folds: vec![],
         arclength: false,
@@ -266,8 +297,10 @@ fn natural(
         factorizations,
         refined_points: refined,
         first,
-        max_residual: max_res,
-    })
+        max_residual: 0.0,
+        max_normalized_residual: 0.0,
+        jumps: vec![],
+    }))
 }
 
 /// Records the converged point just evaluated by `record_point` (its
@@ -360,8 +393,10 @@ fn arclength(
     let mut folds = Vec::new();
     let mut branch = 0usize;
     let mut refined = 0;
-    let mut max_res: f64 = first.residual_abs;
-    // Everything is evaluated in the consistent (voltage-controlled) form here.
+    // Everything is evaluated in the consistent (voltage-controlled) form
+    // here; the mixed form is kept for the jumps across a stall.
+    let cc_mixed = dc.edges.cc.clone();
+    let mut jumps: Vec<(f64, f64)> = Vec::new();
     dc.edges.cc.iter_mut().for_each(|b| *b = false);
     dc.resync();
 
@@ -407,6 +442,7 @@ fn arclength(
         // Predictor.
         let mut solved = None;
         let mut tries = 0;
+        let mut stalled = false;
         while solved.is_none() {
             tries += 1;
             for k in 0..n {
@@ -465,8 +501,8 @@ fn arclength(
                         .work
                         .r
                         .iter()
-                        .zip(&dc.work.scale)
-                        .all(|(r, s)| r.abs() <= dc.tol.abstol + dc.tol.reltol * s);
+                        .zip(dc.work.scale.iter().zip(&dc.work.floor))
+                        .all(|(r, (s, f))| r.abs() <= dc.tol.abstol + dc.tol.reltol * s + f);
                     if res_ok {
                         ok = true;
                         break;
@@ -482,16 +518,74 @@ fn arclength(
                 dc.state.x.copy_from_slice(&x0);
                 dc.sys.set_param(p, p0);
                 if ds < 1e-12 * span || tries > 60 {
-                    return Err(stuck(
-                        dc,
-                        &format!("arclength continuation stalled near {p0}"),
-                    ));
+                    stalled = true;
+                    break;
                 }
             }
         }
+        if stalled {
+            // The corrector in voltage-controlled form stalls where power-law
+            // edges (infinite slope at zero tension) all go through zero, as
+            // at ζ = 0 of Algorithm 1. Cross to the next grid value with the
+            // mixed (current-controlled) Newton iteration, which is finite
+            // there, accept it only if it passes the acceptance test, and
+            // resume the curve from it. A fold between the two values would
+            // not be traced: the jump is reported.
+            let next = vals
+                .iter()
+                .copied()
+                .filter(|&g| (g - p0) * dir > 1e-12 * span)
+                .min_by(|a, b| ((a - p0) * dir).total_cmp(&((b - p0) * dir)));
+            let Some(g) = next else {
+                return Err(stuck(
+                    dc,
+                    &format!("arclength continuation stalled near {p0}"),
+                ));
+            };
+            dc.edges.cc.copy_from_slice(&cc_mixed);
+            dc.state.x.copy_from_slice(&x0);
+            dc.sys.set_param(p, p0);
+            dc.resync();
+            dc.work.factored = false;
+            let r = dc.continue_to(p, g, dc.tol.itl.max(20));
+            let mut it = r.iterations;
+            let mut ok = r.converged && dc.check_state().ok();
+            if !ok {
+                dc.state.x.copy_from_slice(&x0);
+                dc.sys.set_param(p, g);
+                dc.resync();
+                dc.work.factored = false;
+                if let Ok(sol) = dc.solve() {
+                    it += sol.iterations;
+                    ok = true;
+                }
+            }
+            total_iters += it;
+            if !ok {
+                dc.edges.cc.iter_mut().for_each(|b| *b = false);
+                return Err(stuck(
+                    dc,
+                    &format!(
+                        "arclength continuation stalled near {p0}, and no operating point at the next sweep value {g} was found from there"
+                    ),
+                ));
+            }
+            refined += 1;
+            jumps.push((p0, g));
+            points.push(record_point(c, dc, spec, g, branch, it, 0));
+            dc.edges.cc.iter_mut().for_each(|b| *b = false);
+            dc.resync();
+            tau = tangent(dc, Some(&tau))
+                .ok_or_else(|| stuck(dc, "the Jacobian is singular on the solution curve"))?;
+            cur_p = g;
+            ds = grid_h;
+            if (g - p_end) * dir >= 0.0 {
+                break;
+            }
+            continue;
+        }
         let (p1, it) = solved.unwrap();
         let ds_used = ds;
-        max_res = max_res.max(dc.work.r.iter().fold(0.0, |a, b| a.max(b.abs())));
         let x1 = dc.state.x.clone();
         let new_tau = tangent(dc, Some(&tau))
             .ok_or_else(|| stuck(dc, "the Jacobian is singular on the solution curve"))?;
@@ -544,9 +638,14 @@ fn arclength(
                 }
             })
             .collect();
-        if !going_up {
-            crossed.reverse();
-        }
+        // In the direction of travel, whatever the order of `vals`.
+        crossed.sort_by(|a, b| {
+            if going_up {
+                a.total_cmp(b)
+            } else {
+                b.total_cmp(a)
+            }
+        });
         for g in crossed {
             if points
                 .last()
@@ -578,17 +677,24 @@ fn arclength(
                 &mut dc.work,
             );
             total_iters += r.iterations;
-            if r.converged {
-                points.push(record_point(
-                    c,
+            if !accepted(dc, &r) {
+                dc.edges.cc.iter_mut().for_each(|b| *b = false);
+                return Err(stuck(
                     dc,
-                    spec,
-                    g,
-                    branch,
-                    r.iterations,
-                    r.factorizations,
+                    &format!(
+                        "the sweep value {g} on branch {branch} of the solution curve did not converge to an accepted operating point"
+                    ),
                 ));
             }
+            points.push(record_point(
+                c,
+                dc,
+                spec,
+                g,
+                branch,
+                r.iterations,
+                r.factorizations,
+            ));
         }
         dc.state.x.copy_from_slice(&x1);
         dc.sys.set_param(p, p1);
@@ -620,7 +726,7 @@ fn arclength(
         ));
     }
     let factorizations = dc.lin_stats().factorizations - f_start;
-    Ok(SweepResult {
+    Ok(finish(SweepResult {
         points,
         folds,
         arclength: true,
@@ -628,8 +734,10 @@ fn arclength(
         factorizations,
         refined_points: refined,
         first,
-        max_residual: max_res,
-    })
+        max_residual: 0.0,
+        max_normalized_residual: 0.0,
+        jumps,
+    }))
 }
 
 /// Locates the turning point inside a step of arclength `len` whose end
@@ -662,7 +770,7 @@ fn locate_fold(
     }
 }
 
-fn stuck(dc: &Dc, msg: &str) -> DcError {
+fn stuck(dc: &mut Dc, msg: &str) -> DcError {
     let r = Report {
         residual_abs: dc.work.r.iter().fold(0.0, |a, b| a.max(b.abs())),
         ..Report::default()

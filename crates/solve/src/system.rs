@@ -405,7 +405,10 @@ impl System {
     }
 
     /// Residual per unknown: Σ edge currents leaving the group − injections.
-    /// Also accumulates Σ|terms| per unknown in `scale` (for relative tests).
+    /// Also records max|term| per unknown in `scale`: the relative KCL test
+    /// is |r| ≤ reltol·max|current at the node| + abstol, the test
+    /// [`crate::verify`] applies to every returned state. (A sum of |terms|
+    /// would let a series chain carrying I keep a residual of 2·reltol·I.)
     pub fn residual(&self, i: &[f64], r: &mut [f64], scale: &mut [f64]) {
         r.iter_mut().for_each(|v| *v = 0.0);
         scale.iter_mut().for_each(|v| *v = 0.0);
@@ -413,11 +416,11 @@ impl System {
             let c = i[k];
             if let Some(a) = e.va {
                 r[a as usize] += c;
-                scale[a as usize] += c.abs();
+                scale[a as usize] = scale[a as usize].max(c.abs());
             }
             if let Some(b) = e.vb {
                 r[b as usize] -= c;
-                scale[b as usize] += c.abs();
+                scale[b as usize] = scale[b as usize].max(c.abs());
             }
         }
         for (s, &(p, q)) in self.isrc_terms.iter().enumerate() {
@@ -425,11 +428,35 @@ impl System {
             // The source draws `val` from p and delivers it to q.
             if let Some(v) = p.and_then(|p| self.node_var[p as usize]) {
                 r[v as usize] += val;
-                scale[v as usize] += val.abs();
+                scale[v as usize] = scale[v as usize].max(val.abs());
             }
             if let Some(v) = q.and_then(|q| self.node_var[q as usize]) {
                 r[v as usize] -= val;
-                scale[v as usize] += val.abs();
+                scale[v as usize] = scale[v as usize].max(val.abs());
+            }
+        }
+    }
+
+    /// The rounding error of each unknown's KCL residual: 4ε per current
+    /// summed, and for a voltage-controlled edge (`cc[k]` false) the
+    /// current's error from its tension's rounding, |ψ'|·4ε·(|y_a| + |y_b|).
+    /// No test asks for a residual below this floor: it is what the
+    /// potentials, held in floating point, can pin (with SPICE's tolerances
+    /// it matters only for abstol ≲ 10⁻¹³).
+    pub fn rounding_floor(&self, i: &[f64], g: &[f64], cc: &[bool], y: &[f64], floor: &mut [f64]) {
+        const E4: f64 = 4.0 * f64::EPSILON;
+        floor.iter_mut().for_each(|v| *v = 0.0);
+        let pot = |n: Option<u32>| n.map(|n| y[n as usize].abs()).unwrap_or(0.0);
+        for (k, e) in self.edges.iter().enumerate() {
+            let mut t = E4 * i[k].abs();
+            if !cc[k] {
+                t += g[k].abs() * E4 * (pot(e.na) + pot(e.nb));
+            }
+            if let Some(a) = e.va {
+                floor[a as usize] += t;
+            }
+            if let Some(b) = e.vb {
+                floor[b as usize] += t;
             }
         }
     }
