@@ -117,7 +117,7 @@ def main():
         text = subprocess.run([sn, "export", "--ngspice", deck, "--linearize", "1e-3"], check=True,
                               capture_output=True, text=True).stdout
         data = os.path.join(work, "sec5b-ng.txt")
-        ctl = f"vsweep v1 v4 DC 0\n.control\ndc vsweep -100 100 0.5\nwrdata {data} i(vsweep)\n.endc\n"
+        ctl = f"vsweep v1 v4 DC 0\nvref v4 0 DC 0\n.control\ndc vsweep -100 100 0.5\nwrdata {data} i(vsweep)\n.endc\n"
         text = text.replace("\n.end", "\n" + ctl + ".end", 1) if "\n.end" in text else text + ctl + ".end\n"
         ngdeck = os.path.join(work, "sec5b-ng.cir")
         open(ngdeck, "w").write(text)

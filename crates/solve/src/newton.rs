@@ -960,12 +960,17 @@ pub struct HybridOpts {
 /// point, so its last iterate is typically far inside the tolerance; the
 /// cheap paths here (a sweep's predictor within tolerance, chord steps,
 /// local relaxation) land just inside it instead. Measured with
-/// `dc sweep v1 v4 -100 100 --points 401` on the section V network at
-/// SPICE's default tolerances (docs/benchmarks.md): worst relative error
-/// against the closed form 5.1e-4 at margin 1, 1.1e-4 at 0.1 (ngspice
-/// 2.7e-4); on the 10⁴-node power-law sweep 1.8e-7 → 9.0e-10 for 1.65 → 2.01
-/// factorisations per point.
-pub const DC_RESIDUAL_MARGIN: f64 = 0.1;
+/// `python3 bench/accuracy.py` (the section V sweep at SPICE's default
+/// tolerances, worst relative error against the closed form) and the
+/// 201-point sweep of the 10⁴-node power-law network of `bench/run.py`
+/// (error against a reltol 10⁻¹⁰ reference, factorisations per point):
+///
+/// | margin | section V | ngspice | 10⁴ error | 10⁴ factorisations |
+/// |---|---|---|---|---|
+/// | 1   | 5.1e-4 | 2.7e-4 | 1.8e-7 | 1.65 |
+/// | 0.3 | 1.6e-4 |        | 3.4e-9 | 1.84 |
+/// | 0.1 | 1.1e-4 |        | 9.0e-10 | 2.01 |
+pub const DC_RESIDUAL_MARGIN: f64 = 0.3;
 
 /// Hybrid Newton from `st`. On return `st` and `w` hold the last iterate
 /// and its evaluation.
