@@ -97,6 +97,46 @@ pub enum Command {
         after_help = "Examples:\n  sncircuit tran netlists/paper/sec5.cir\n  sncircuit tran net.cir --tstop 20 --tstep 0.01 --ic v1=20,v2=4 -o out.csv --nodes v1,v4"
     )]
     Tran(TranArgs),
+    /// Predict agreement, clusters or divergence from the paper's theorems, with the evidence.
+    #[command(
+        after_help = "Examples:\n  sncircuit analyze netlists/paper/sec5-f3.cir\n  sncircuit analyze netlists/paper/sec5-f1.cir --simulate\n  sncircuit analyze netlists/paper/example1-deadzone.cir --pair v2,v1 --json -o report.json\n\nVerdicts: agreement, convergence (clusters possible), not-guaranteed (with a witness tension), no-verdict (a hypothesis fails). Schema: docs/commands.md."
+    )]
+    Analyze(AnalyzeArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct AnalyzeArgs {
+    /// The netlist file.
+    pub netlist: PathBuf,
+    /// Sample tensions on [-N, N] (Algorithm 1, sampled edge facts).
+    #[arg(long, value_name = "N", default_value_t = 100.0)]
+    pub range: f64,
+    /// Number of Algorithm 1 samples on the range (made odd so that ζ = 0 is one).
+    #[arg(long, default_value_t = 401)]
+    pub points: usize,
+    /// Corollary 3 bounds on lim y_a - y_b: --pair a,b.
+    #[arg(long, value_name = "A,B")]
+    pub pair: Option<String>,
+    /// |ψ_k + ψ̄| at or below this counts as zero (default 1e-6 of the largest flow on the range).
+    #[arg(long, value_name = "TOL")]
+    pub zero_tol: Option<f64>,
+    /// Also run the transient from .ic to steady state and compare.
+    #[arg(long)]
+    pub simulate: bool,
+    /// Longest simulated time for --simulate.
+    #[arg(long, default_value_t = 1e4)]
+    pub tstop: f64,
+    /// Steady state for --simulate: max |dy/dt| below this (V/s).
+    #[arg(long, value_name = "TOL", default_value_t = 1e-9)]
+    pub steady: f64,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the report to this file (atomically) instead of standard output.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub tol: Tolerances,
 }
 
 #[derive(Subcommand, Debug)]
@@ -335,5 +375,6 @@ pub fn run() -> CmdResult {
             )),
         },
         Command::Tran(a) => cmd::tran::run(a, quiet),
+        Command::Analyze(a) => cmd::analyze::run(a, quiet),
     }
 }

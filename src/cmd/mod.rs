@@ -1,5 +1,6 @@
 //! One module per command.
 
+pub mod analyze;
 pub mod check;
 pub mod export;
 pub mod gen;

@@ -3,8 +3,15 @@
 //! signed structure of a network (which edges are strictly positive, and
 //! whether the strictly positive edges span the graph).
 
-use sncircuit_model::{Circuit, Term};
-use std::collections::BinaryHeap;
+pub mod bounds;
+pub mod edge;
+pub mod simulate;
+pub mod text;
+pub mod theory;
+
+pub use theory::{analyze, Config, Report, VerdictKind};
+
+use sncircuit_model::Circuit;
 
 /// A group of nodes whose potentials agree within a tolerance.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -55,78 +62,23 @@ fn make(values: &[f64], mut nodes: Vec<usize>) -> Cluster {
     }
 }
 
-/// Bounds [z_min, z_max] on lim y_i − y_j in a positive network (paper, the
-/// distance corollary): z_max is the smallest, over paths from i to j, of the
-/// sum of the largest tension each edge can keep at equilibrium in the
-/// direction of travel (I_k^R along its orientation, −I_k^L against it), and
-/// z_min the largest sum of the smallest ones. Edges whose equilibria are not
-/// a bounded interval around 0 are not used. Returns `None` when no path of
-/// usable edges joins i and j.
-///
-/// (The corollary is printed with (−1)^{p_k} I_k^R in both directions, which
-/// equals −I_k^L for the symmetric intervals of odd edges; this is the
-/// general form.)
+/// Bounds [z_min, z_max] on lim y_i − y_j in a positive network
+/// (Corollary 3), as shortest paths over difference constraints (see
+/// [`bounds`], which also documents the erratum in the printed formula).
+/// Each edge contributes the hull [I^L, I^R] of its equilibria; edges whose
+/// equilibria are unbounded contribute nothing. `None` when no path of
+/// constraining edges joins i and j. The caller checks that the network is
+/// positive.
 pub fn distance_bounds(c: &Circuit, i: usize, j: usize) -> Option<(f64, f64)> {
-    let n = c.nodes.len() + 1; // ground = last
-    let idx = |t: Term| t.node().unwrap_or(n - 1);
-    // Adjacency with (neighbour, upper weight, lower weight) for travel u→w:
-    // y_u − y_w ≤ upper, ≥ lower.
-    let mut adj: Vec<Vec<(usize, f64, f64)>> = vec![Vec::new(); n];
-    for e in &c.edges {
-        let Some((l, r)) = e.func.traits().zeros.around_origin() else {
-            continue;
-        };
-        if !(l.is_finite() && r.is_finite()) {
-            continue;
-        }
-        let (a, b) = (idx(e.a), idx(e.b));
-        adj[a].push((b, r, l));
-        adj[b].push((a, -l, -r));
-    }
-    let upper = shortest(&adj, i, j, |_, up, _| up)?;
-    let lower = shortest(&adj, i, j, |_, _, lo| -lo)?;
-    Some((-lower, upper))
-}
-
-fn shortest(
-    adj: &[Vec<(usize, f64, f64)>],
-    s: usize,
-    t: usize,
-    weight: impl Fn(usize, f64, f64) -> f64,
-) -> Option<f64> {
-    #[derive(PartialEq)]
-    struct Item(f64, usize);
-    impl Eq for Item {}
-    impl PartialOrd for Item {
-        fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-            Some(self.cmp(o))
-        }
-    }
-    impl Ord for Item {
-        fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-            o.0.partial_cmp(&self.0)
-                .unwrap_or(std::cmp::Ordering::Equal)
-        }
-    }
-    let mut dist = vec![f64::INFINITY; adj.len()];
-    dist[s] = 0.0;
-    let mut heap = BinaryHeap::from([Item(0.0, s)]);
-    while let Some(Item(d, u)) = heap.pop() {
-        if d > dist[u] {
-            continue;
-        }
-        if u == t {
-            return Some(d);
-        }
-        for &(w, up, lo) in &adj[u] {
-            let nd = d + weight(u, up, lo).max(0.0);
-            if nd < dist[w] {
-                dist[w] = nd;
-                heap.push(Item(nd, w));
-            }
-        }
-    }
-    None
+    let hulls: Vec<Option<(f64, f64)>> = c
+        .edges
+        .iter()
+        .map(|e| {
+            let z = edge::zeros_on_range(e.func.as_ref(), 1e6).0;
+            edge::zero_hull(e.func.as_ref(), &z, 1e6)
+        })
+        .collect();
+    bounds::corollary3(c, &hulls, i, j)
 }
 
 /// The signed structure of a network.
