@@ -172,6 +172,7 @@ pub fn render(file: &str, r: &Report, obs: Option<&Observation>) -> String {
             fmt(a.at_max),
             k = a.edge
         );
+        let _ = writeln!(s, "  ψ_{} + ψ̄ is {}", a.edge, a.sum_class);
         let _ = writeln!(
             s,
             "  zero set (|ψ_{k} + ψ̄| ≤ {}): {}",

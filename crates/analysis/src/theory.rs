@@ -155,6 +155,10 @@ pub struct Attacker {
     pub at_min: f64,
     pub max_ratio: f64,
     pub at_max: f64,
+    /// Definitions 2–3 applied to ψ_k̂ + ψ̄ on the samples: "input strictly
+    /// passive", "passive, not strictly", "active", "input strictly active"
+    /// or "neither".
+    pub sum_class: String,
     /// Samples where |ψ_k̂ + ψ̄| ≤ zero_tol, as points and intervals.
     pub zero_set: Vec<ZeroPiece>,
     /// Tensions where (ψ_k̂ + ψ̄)·ζ changes sign (linear interpolation between samples).
@@ -522,31 +526,38 @@ pub fn analyze(c: &Circuit, cfg: &Config) -> Result<Report, String> {
 
     let mut preds = Vec::new();
     let spanning = gcomps.len() == 1;
+    let not_form = |d: String| -> String {
+        if paper_form {
+            d
+        } else {
+            format!("not of the paper's form, so it does not apply ({d})")
+        }
+    };
     preds.push(Prediction {
         result: "Theorem 1",
         applies: paper_form && all_pos,
-        detail: if all_pos {
+        detail: not_form(if all_pos {
             "positive network: ζ(t) converges to a point of I = I_1 × … × I_m, the outputs converge (one or several clusters)".into()
         } else {
             format!(
                 "needs a positive network; not positive: {}",
                 network.non_positive_edges.join(", ")
             )
-        },
+        }),
     });
     preds.push(Prediction {
         result: "Corollary 1",
         applies: paper_form && all_strict,
-        detail: if all_strict {
+        detail: not_form(if all_strict {
             "strictly positive network: ζ(t) → 0, agreement".into()
         } else {
             "needs every edge strictly positive".into()
-        },
+        }),
     });
     preds.push(Prediction {
         result: "Corollary 2",
         applies: paper_form && all_pos && spanning,
-        detail: if !all_pos {
+        detail: not_form(if !all_pos {
             "needs a positive network".into()
         } else if spanning {
             "G_> spans all nodes and is connected: agreement".into()
@@ -555,7 +566,7 @@ pub fn analyze(c: &Circuit, cfg: &Config) -> Result<Report, String> {
                 "G_> has {} components: each agrees internally, they may differ",
                 gcomps.len()
             )
-        },
+        }),
     });
 
     // Pair bounds (Corollary 3).
@@ -1007,6 +1018,17 @@ fn attacker(
         exists_by_proposition2: prop2,
         initial_tension: pot(e.a) - pot(e.b),
         zero_tol: tol,
+        sum_class: if cr.min_ratio > 0.0 {
+            format!("input strictly passive on the samples, ε = {}", fmt(cr.min_ratio))
+        } else if cr.max_ratio < 0.0 {
+            format!("input strictly active on the samples, ε = {}", fmt(-cr.max_ratio))
+        } else if holds {
+            "passive, not strictly (zero away from 0)".to_string()
+        } else if samples.iter().all(|s| (s.psi_hat + s.psi_bar) * s.zeta <= tol * s.zeta.abs()) {
+            "active, not strictly".to_string()
+        } else {
+            "neither passive nor active".to_string()
+        },
         min_ratio: cr.min_ratio,
         at_min: cr.at_min,
         max_ratio: cr.max_ratio,
