@@ -1,5 +1,5 @@
 //! Per-edge classification (paper, section II): the sign class of
-//! Definitions 2–4 with witnesses, input strict passivity with its ε on the
+//! Definitions 3–5 with witnesses, input strict passivity with its ε on the
 //! range [−N, N] (kept apart from the sign: a power law with α < 1 is
 //! strictly positive but its ε tends to 0 as |ζ| → ∞), and the equilibrium
 //! set I_k on the range.
@@ -144,8 +144,8 @@ pub struct Witness {
     pub flow: f64,
 }
 
-/// Input strict passivity (Definition 2 ii) and its active counterpart
-/// (Definition 3 ii), separately from the sign.
+/// Input strict passivity (Definition 3 ii) and its active counterpart
+/// (Definition 4 ii), separately from the sign.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Passivity {
     /// inf ψ(ζ)/ζ over 0 < |ζ| ≤ N: the largest ε with ζψ(ζ) ≥ εζ² on the range.

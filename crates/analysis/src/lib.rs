@@ -84,7 +84,7 @@ pub fn distance_bounds(c: &Circuit, i: usize, j: usize) -> Option<(f64, f64)> {
 /// The signed structure of a network.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SignedStructure {
-    /// Every edge is positive (paper, Definition 5).
+    /// Every edge is positive (paper, Definition 6).
     pub positive_network: bool,
     /// Every edge is strictly positive.
     pub strictly_positive_network: bool,

@@ -36,7 +36,7 @@ pub fn render(file: &str, r: &Report, obs: Option<&Observation>) -> String {
         r.nodes.len(),
         r.edges.len()
     );
-    let _ = writeln!(s, "\nedges (sign: Definitions 2-4; ISP: Definition 2 ii, ε = inf ψ(ζ)/ζ):");
+    let _ = writeln!(s, "\nedges (sign: Definitions 3-5; ISP: Definition 3 ii, ε = inf ψ(ζ)/ζ):");
     for e in &r.edges {
         let p = &e.passivity;
         let isp = if p.input_strictly_passive {
@@ -144,8 +144,8 @@ pub fn render(file: &str, r: &Report, obs: Option<&Observation>) -> String {
     for a in &r.attackers {
         let _ = writeln!(s, "\nedge {} ({} -> {}, {}):", a.edge, a.p, a.q, a.sign.name());
         let _ = writeln!(s, "  ψ̄: {}", a.psi_bar_method);
-        if a.exists_by_proposition2 {
-            let _ = writeln!(s, "      exists by Proposition 2 (every other edge strictly increasing and onto)");
+        if a.exists_by_proposition3 {
+            let _ = writeln!(s, "      exists by Proposition 3 (every other edge strictly increasing and onto)");
         }
         let _ = writeln!(
             s,

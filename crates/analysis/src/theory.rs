@@ -145,8 +145,8 @@ pub struct Attacker {
     pub single_cycle: bool,
     /// How ψ̄ was obtained.
     pub psi_bar_method: String,
-    /// Proposition 2's sufficient condition for ψ̄ to exist holds.
-    pub exists_by_proposition2: bool,
+    /// Proposition 3's sufficient condition for ψ̄ to exist holds.
+    pub exists_by_proposition3: bool,
     /// ζ_k̂(0) = y_p(0) − y_q(0).
     pub initial_tension: f64,
     pub zero_tol: f64,
@@ -155,7 +155,7 @@ pub struct Attacker {
     pub at_min: f64,
     pub max_ratio: f64,
     pub at_max: f64,
-    /// Definitions 2–3 applied to ψ_k̂ + ψ̄ on the samples: "input strictly
+    /// Definitions 3–4 applied to ψ_k̂ + ψ̄ on the samples: "input strictly
     /// passive", "passive, not strictly", "active", "input strictly active"
     /// or "neither".
     pub sum_class: String,
@@ -1015,7 +1015,7 @@ fn attacker(
         block_edges: block_edges.iter().map(|&j| c.edges[j].name.clone()).collect(),
         single_cycle,
         psi_bar_method,
-        exists_by_proposition2: prop2,
+        exists_by_proposition3: prop2,
         initial_tension: pot(e.a) - pot(e.b),
         zero_tol: tol,
         sum_class: if cr.min_ratio > 0.0 {

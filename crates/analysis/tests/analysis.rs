@@ -221,7 +221,7 @@ fn verdict_agreement_for_sec5_and_f1() {
     let r = analyze(&paper("sec5-f1.cir"), &cfg()).unwrap();
     assert_eq!(r.verdict, VerdictKind::Agreement, "{}", r.reason);
     let a = &r.attackers[0];
-    assert!(a.single_cycle && a.exists_by_proposition2);
+    assert!(a.single_cycle && a.exists_by_proposition3);
     assert_eq!(a.zero_set, vec![ZeroPiece::Point { at: 0.0 }]);
     // min (F_e − tanh)/ζ at ζ = ±100 is (F_e(100) − tanh 100)/100, F_e from
     // the series closed form (μ = 9.15439 at ζ = 100; tests/common).
