@@ -87,7 +87,14 @@ pub fn fmt(x: f64) -> String {
             s
         }
     } else {
-        format!("{x:.5e}")
+        // Mantissa to 6 significant digits, trailing zeros dropped: 1e-6, 9.15439e-6.
+        let s = format!("{x:.5e}");
+        match s.split_once('e') {
+            Some((m, e)) if m.contains('.') => {
+                format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+            }
+            _ => s,
+        }
     }
 }
 
