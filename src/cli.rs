@@ -109,7 +109,12 @@ pub struct AnalyzeArgs {
     /// The netlist file.
     pub netlist: PathBuf,
     /// Sample tensions on [-N, N] (Algorithm 1, sampled edge facts).
-    #[arg(long, value_name = "N", default_value_t = 100.0, allow_hyphen_values = true)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 100.0,
+        allow_hyphen_values = true
+    )]
     pub range: f64,
     /// Number of Algorithm 1 samples on the range (made odd so that ζ = 0 is one).
     #[arg(long, default_value_t = 401)]

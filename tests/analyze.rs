@@ -84,7 +84,13 @@ fn json_schema_fields() {
 /// V/s, with a decay time of about 10 s left: ~1e-8 V from the limit).
 #[test]
 fn simulate_f3_reproduces_section_v() {
-    let v = run(&["analyze", "--json", "--simulate", "netlists/paper/sec5-f3.cir"]).json();
+    let v = run(&[
+        "analyze",
+        "--json",
+        "--simulate",
+        "netlists/paper/sec5-f3.cir",
+    ])
+    .json();
     let sim = &v["simulation"];
     assert_eq!(sim["outcome"], "steady-state");
     assert_eq!(sim["consistent"], true);
@@ -92,8 +98,14 @@ fn simulate_f3_reproduces_section_v() {
     assert_eq!(cl.len(), 4);
     assert_eq!(cl[0]["nodes"], serde_json::json!(["v1", "v5", "v6", "v7"]));
     assert_eq!(cl[3]["nodes"], serde_json::json!(["v4", "v11"]));
-    let (top, bot) = (cl[0]["value"].as_f64().unwrap(), cl[3]["value"].as_f64().unwrap());
-    assert!((top - 6.55).abs() < 0.05 && (bot + 2.45).abs() < 0.05, "{top} {bot}");
+    let (top, bot) = (
+        cl[0]["value"].as_f64().unwrap(),
+        cl[3]["value"].as_f64().unwrap(),
+    );
+    assert!(
+        (top - 6.55).abs() < 0.05 && (bot + 2.45).abs() < 0.05,
+        "{top} {bot}"
+    );
     let z = sim["attacker_tensions"][0][1].as_f64().unwrap();
     assert!((z - 9.0).abs() < 1e-4, "{z}");
     assert!((top - bot - z).abs() < 1e-6);
@@ -109,14 +121,25 @@ fn simulate_f3_reproduces_section_v() {
 fn simulate_f1_agrees_at_the_mean() {
     let r = run(&["analyze", "--simulate", "netlists/paper/sec5-f1.cir"]);
     r.ok();
-    assert!(r.stdout.contains("agreement at 2.00000000 as predicted (2.00000000)"), "{}", r.stdout);
+    assert!(
+        r.stdout
+            .contains("agreement at 2.00000000 as predicted (2.00000000)"),
+        "{}",
+        r.stdout
+    );
 }
 
 #[test]
 fn simulate_f2_diverges_with_exit_4_and_writes_the_report() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("f2.txt");
-    let r = run(&["analyze", "--simulate", "netlists/paper/sec5-f2.cir", "-o", s(&out)]);
+    let r = run(&[
+        "analyze",
+        "--simulate",
+        "netlists/paper/sec5-f2.cir",
+        "-o",
+        s(&out),
+    ]);
     r.code(4).stderr_has("diverged at t =");
     assert!(r.stdout.is_empty());
     let text = std::fs::read_to_string(&out).unwrap();
@@ -130,21 +153,34 @@ fn simulate_f2_diverges_with_exit_4_and_writes_the_report() {
 fn output_file_is_written_atomically_and_nothing_on_stdout() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r.json");
-    let r = run(&["analyze", "--json", "netlists/paper/sec5.cir", "-o", s(&out)]);
+    let r = run(&[
+        "analyze",
+        "--json",
+        "netlists/paper/sec5.cir",
+        "-o",
+        s(&out),
+    ]);
     r.ok();
     assert!(r.stdout.is_empty());
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(v["verdict"], "agreement");
     assert_eq!(listing(dir.path()), vec!["r.json".to_string()]);
 }
 
 #[test]
 fn bad_arguments_have_documented_exit_codes() {
-    run(&["analyze", "netlists/paper/sec5.cir", "--range", "-1"]).code(1).stderr_has("--range");
+    run(&["analyze", "netlists/paper/sec5.cir", "--range", "-1"])
+        .code(1)
+        .stderr_has("--range");
     run(&["analyze", "netlists/paper/sec5.cir", "--range", "nan"]).code(1);
     run(&["analyze", "netlists/paper/sec5.cir", "--points", "2"]).code(1);
-    run(&["analyze", "netlists/paper/sec5.cir", "--pair", "v1"]).code(1).stderr_has("--pair v1,v2");
-    run(&["analyze", "netlists/paper/sec5.cir", "--pair", "v1,zz"]).code(2).stderr_has("no node named `zz`");
+    run(&["analyze", "netlists/paper/sec5.cir", "--pair", "v1"])
+        .code(1)
+        .stderr_has("--pair v1,v2");
+    run(&["analyze", "netlists/paper/sec5.cir", "--pair", "v1,zz"])
+        .code(2)
+        .stderr_has("no node named `zz`");
     run(&["analyze", "netlists/paper/sec5.cir", "--zero-tol", "0"]).code(1);
     run(&["analyze", "does-not-exist.cir"]).code(2);
     run(&["analyze"]).code(1);

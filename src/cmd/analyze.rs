@@ -108,7 +108,9 @@ pub fn run(a: AnalyzeArgs, quiet: bool) -> CmdResult {
             simulation: obs.as_ref(),
         };
         let mut s = serde_json::to_string_pretty(&j).map_err(|e| {
-            Failure::NoConvergence(format!("error: the report is not representable as JSON: {e}\n"))
+            Failure::NoConvergence(format!(
+                "error: the report is not representable as JSON: {e}\n"
+            ))
         })?;
         s.push('\n');
         s

@@ -260,11 +260,7 @@ pub fn ratio_range(f: &dyn EdgeFunction, n: f64) -> ((f64, f64), Method) {
         Family::Chua => {
             let (ga, gb, bp) = (param(f, "ga"), param(f, "gb"), param(f, "bp"));
             // ga inside |ζ| ≤ bp; beyond, gb + (ga − gb)·bp/|ζ|, monotone.
-            let at_n = if n > bp {
-                gb + (ga - gb) * bp / n
-            } else {
-                ga
-            };
+            let at_n = if n > bp { gb + (ga - gb) * bp / n } else { ga };
             ((ga.min(at_n), ga.max(at_n)), Method::ClosedForm)
         }
         _ => {
@@ -314,12 +310,15 @@ pub fn bracket_zeros(f: &dyn Fn(f64) -> f64, n: f64) -> Vec<ZeroPiece> {
             } else {
                 ZeroPiece::Interval { lo, hi }
             });
-        } else if i + 1 < g.len() && y[i + 1] != 0.0 && (y[i] > 0.0) != (y[i + 1] > 0.0) {
-            if y[i].is_finite() && y[i + 1].is_finite() {
-                out.push(ZeroPiece::Point {
-                    at: bisect(f, g[i], g[i + 1]),
-                });
-            }
+        } else if i + 1 < g.len()
+            && y[i + 1] != 0.0
+            && (y[i] > 0.0) != (y[i + 1] > 0.0)
+            && y[i].is_finite()
+            && y[i + 1].is_finite()
+        {
+            out.push(ZeroPiece::Point {
+                at: bisect(f, g[i], g[i + 1]),
+            });
         }
         i += 1;
     }
@@ -487,11 +486,7 @@ pub fn classify(c: &Circuit, k: usize, n: f64) -> EdgeReport {
     let sign = SignClass::from_sign(t.sign);
     let (zeros, zeros_method) = zeros_on_range(f, n);
     let ((lo, hi), rmethod) = ratio_range(f, n);
-    let method = if t.exact {
-        rmethod
-    } else {
-        Method::Sampled
-    };
+    let method = if t.exact { rmethod } else { Method::Sampled };
     // A sector end below 1e-200 in size is a limit 0 probed at a huge
     // tension (ψ bounded there): it is 0, not a strict ε.
     let clean = |x: f64| if x.abs() < 1e-200 { 0.0 } else { x };

@@ -78,7 +78,11 @@ pub fn simulate(c: &Circuit, report: &Report, cfg: &SimConfig) -> Result<Observa
         Stop::Diverged { time, nodes } => (
             Outcome::Diverged,
             *time,
-            nodes.iter().take(10).map(|&k| c.nodes[k].name.clone()).collect(),
+            nodes
+                .iter()
+                .take(10)
+                .map(|&k| c.nodes[k].name.clone())
+                .collect(),
         ),
         Stop::Completed => (Outcome::NotSteady, r.final_time, vec![]),
     };

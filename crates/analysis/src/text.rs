@@ -9,7 +9,12 @@ fn zeros(z: &[ZeroPiece]) -> String {
     if z.len() > 8 {
         let head: Vec<String> = z.iter().take(4).map(|p| p.text()).collect();
         let tail: Vec<String> = z.iter().skip(z.len() - 2).map(|p| p.text()).collect();
-        format!("{{{}, … ({} pieces), {}}}", head.join(", "), z.len(), tail.join(", "))
+        format!(
+            "{{{}, … ({} pieces), {}}}",
+            head.join(", "),
+            z.len(),
+            tail.join(", ")
+        )
     } else {
         format!(
             "{{{}}}",
@@ -22,7 +27,10 @@ fn list(v: &[usize]) -> String {
     if v.len() > 6 && v.windows(2).all(|w| w[1] == w[0] + 1) {
         format!("{}..{}", v[0], v[v.len() - 1])
     } else {
-        v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", ")
+        v.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 }
 
@@ -36,31 +44,40 @@ pub fn render(file: &str, r: &Report, obs: Option<&Observation>) -> String {
         r.nodes.len(),
         r.edges.len()
     );
-    let _ = writeln!(s, "\nedges (sign: Definitions 3-5; ISP: Definition 3 ii, ε = inf ψ(ζ)/ζ):");
+    let _ = writeln!(
+        s,
+        "\nedges (sign: Definitions 3-5; ISP: Definition 3 ii, ε = inf ψ(ζ)/ζ):"
+    );
     for e in &r.edges {
         let p = &e.passivity;
         let isp = if p.input_strictly_passive {
             format!("ISP, ε = {}", fmt(p.epsilon_global))
         } else if p.input_strictly_passive_on_range {
-            format!("ISP on the range only, ε = {} (→ 0 beyond)", fmt(p.epsilon_on_range))
+            format!(
+                "ISP on the range only, ε = {} (→ 0 beyond)",
+                fmt(p.epsilon_on_range)
+            )
         } else if p.input_strictly_active {
             format!("input strictly active, ε = {}", fmt(-p.sup_ratio_on_range))
         } else if p.input_strictly_active_on_range {
-            format!("input strictly active on the range only, ε = {}", fmt(-p.sup_ratio_on_range))
+            format!(
+                "input strictly active on the range only, ε = {}",
+                fmt(-p.sup_ratio_on_range)
+            )
         } else {
             "not ISP".to_string()
         };
-        let _ = writeln!(
-            s,
-            "  {:<6} {}->{}  {}",
-            e.name, e.from, e.to, e.function
-        );
+        let _ = writeln!(s, "  {:<6} {}->{}  {}", e.name, e.from, e.to, e.function);
         let mut line = format!(
             "         {} ({}), {}, {}",
             e.sign.name(),
             e.sign_method.name(),
             isp,
-            if e.monotone { "monotone" } else { "not monotone" }
+            if e.monotone {
+                "monotone"
+            } else {
+                "not monotone"
+            }
         );
         if p.method == Method::Sampled && e.sign_method == Method::ClosedForm {
             line.push_str(" (ε sampled)");
@@ -142,10 +159,20 @@ pub fn render(file: &str, r: &Report, obs: Option<&Observation>) -> String {
         );
     }
     for a in &r.attackers {
-        let _ = writeln!(s, "\nedge {} ({} -> {}, {}):", a.edge, a.p, a.q, a.sign.name());
+        let _ = writeln!(
+            s,
+            "\nedge {} ({} -> {}, {}):",
+            a.edge,
+            a.p,
+            a.q,
+            a.sign.name()
+        );
         let _ = writeln!(s, "  ψ̄: {}", a.psi_bar_method);
         if a.exists_by_proposition3 {
-            let _ = writeln!(s, "      exists by Proposition 3 (every other edge strictly increasing and onto)");
+            let _ = writeln!(
+                s,
+                "      exists by Proposition 3 (every other edge strictly increasing and onto)"
+            );
         }
         let _ = writeln!(
             s,
@@ -181,10 +208,19 @@ pub fn render(file: &str, r: &Report, obs: Option<&Observation>) -> String {
             k = a.edge
         );
         if a.sign_changes.is_empty() {
-            let _ = writeln!(s, "  (ψ_{} + ψ̄)·ζ does not change sign on the samples", a.edge);
+            let _ = writeln!(
+                s,
+                "  (ψ_{} + ψ̄)·ζ does not change sign on the samples",
+                a.edge
+            );
         } else {
             let v: Vec<String> = a.sign_changes.iter().take(10).map(|x| fmt(*x)).collect();
-            let _ = writeln!(s, "  (ψ_{} + ψ̄)·ζ changes sign near ζ = {}", a.edge, v.join(", "));
+            let _ = writeln!(
+                s,
+                "  (ψ_{} + ψ̄)·ζ changes sign near ζ = {}",
+                a.edge,
+                v.join(", ")
+            );
         }
         let _ = writeln!(
             s,
@@ -201,9 +237,20 @@ pub fn render(file: &str, r: &Report, obs: Option<&Observation>) -> String {
             let v: Vec<String> = a
                 .beyond_range
                 .iter()
-                .map(|(z, h)| format!("{}: {}", fmt(*z), if *h >= -a.zero_tol { "≥ 0" } else { "< 0" }))
+                .map(|(z, h)| {
+                    format!(
+                        "{}: {}",
+                        fmt(*z),
+                        if *h >= -a.zero_tol { "≥ 0" } else { "< 0" }
+                    )
+                })
                 .collect();
-            let _ = writeln!(s, "  probes beyond the range, (ψ_{} + ψ̄)·sgn ζ at {}", a.edge, v.join(", "));
+            let _ = writeln!(
+                s,
+                "  probes beyond the range, (ψ_{} + ψ̄)·sgn ζ at {}",
+                a.edge,
+                v.join(", ")
+            );
         }
         if a.range_only {
             let _ = writeln!(
@@ -266,13 +313,24 @@ pub fn render(file: &str, r: &Report, obs: Option<&Observation>) -> String {
             fmt(w)
         );
     }
-    let _ = writeln!(s, "  possible cluster counts: {}", list(&r.possible_cluster_counts));
+    let _ = writeln!(
+        s,
+        "  possible cluster counts: {}",
+        list(&r.possible_cluster_counts)
+    );
     match r.predicted_agreement_value {
         Some(v) => {
-            let _ = writeln!(s, "  predicted agreement value Σ C_i y_i(0) / Σ C_i = {}", fmt(v));
+            let _ = writeln!(
+                s,
+                "  predicted agreement value Σ C_i y_i(0) / Σ C_i = {}",
+                fmt(v)
+            );
         }
         None => {
-            let _ = writeln!(s, "  predicted agreement value: none (agreement not predicted)");
+            let _ = writeln!(
+                s,
+                "  predicted agreement value: none (agreement not predicted)"
+            );
         }
     }
     if let Some(o) = obs {
@@ -313,7 +371,11 @@ pub fn render(file: &str, r: &Report, obs: Option<&Observation>) -> String {
                 Outcome::Diverged => "divergence".to_string(),
                 _ => format!("{} cluster(s)", o.clusters.len()),
             },
-            if o.consistent { "consistent" } else { "NOT consistent" }
+            if o.consistent {
+                "consistent"
+            } else {
+                "NOT consistent"
+            }
         );
         let _ = writeln!(s, "  {}", o.comparison);
     }

@@ -449,7 +449,9 @@ fn psi_bar(
 pub fn analyze(c: &Circuit, cfg: &Config) -> Result<Report, String> {
     let n_range = cfg.range;
     let nn = c.nodes.len();
-    let edges: Vec<EdgeReport> = (0..c.edges.len()).map(|k| classify(c, k, n_range)).collect();
+    let edges: Vec<EdgeReport> = (0..c.edges.len())
+        .map(|k| classify(c, k, n_range))
+        .collect();
     let names: Vec<String> = c.nodes.iter().map(|n| n.name.clone()).collect();
 
     // The paper's form.
@@ -638,7 +640,8 @@ pub fn analyze(c: &Circuit, cfg: &Config) -> Result<Report, String> {
         if hyp_fail.is_none() {
             let without: Vec<String> = hat.iter().map(|&k| c.edges[k].name.clone()).collect();
             let mut npts = cfg.points.max(3);
-            if npts % 2 == 0 {
+            // (`usize::is_multiple_of` is newer than rust-version 1.85.)
+            if npts & 1 == 0 {
                 npts += 1;
             }
             let values = grid(-n_range, n_range, Some(npts), None)?;
@@ -651,7 +654,20 @@ pub fn analyze(c: &Circuit, cfg: &Config) -> Result<Report, String> {
             });
             let all_linear = c.edges.iter().all(|e| e.func.family() == Family::Linear);
             for &k in &hat {
-                match attacker(c, k, &edges, &blk, &without, &values, &keep, prop2, all_linear, &y0, cfg, hat.len()) {
+                match attacker(
+                    c,
+                    k,
+                    &edges,
+                    &blk,
+                    &without,
+                    &values,
+                    &keep,
+                    prop2,
+                    all_linear,
+                    &y0,
+                    cfg,
+                    hat.len(),
+                ) {
                     Ok(a) => attackers.push(a),
                     Err(msg) => {
                         hyp_fail = Some(format!(
@@ -680,7 +696,12 @@ pub fn analyze(c: &Circuit, cfg: &Config) -> Result<Report, String> {
     } else {
         let att_ok = hyp_fail.is_none() && !attackers.is_empty();
         let att_fail = attackers.iter().find(|a| a.witness.is_some());
-        let att_agree = att_ok && att_fail.is_none() && attackers.iter().all(|a| a.corollary.starts_with("Corollary 5") || a.corollary.starts_with("Corollary 6 with"));
+        let att_agree = att_ok
+            && att_fail.is_none()
+            && attackers.iter().all(|a| {
+                a.corollary.starts_with("Corollary 5")
+                    || a.corollary.starts_with("Corollary 6 with")
+            });
         let cor7: Option<Vec<usize>> = if att_ok && att_fail.is_none() && attackers.len() == 1 {
             attackers[0].corollary7_counts.clone()
         } else {
@@ -692,7 +713,8 @@ pub fn analyze(c: &Circuit, cfg: &Config) -> Result<Report, String> {
                 (
                     VerdictKind::Agreement,
                     if all_strict {
-                        "Corollary 1: every edge is strictly positive and the graph is connected".to_string()
+                        "Corollary 1: every edge is strictly positive and the graph is connected"
+                            .to_string()
                     } else {
                         "Corollary 2: the strictly positive edges span every node".to_string()
                     },
@@ -713,7 +735,10 @@ pub fn analyze(c: &Circuit, cfg: &Config) -> Result<Report, String> {
                     cs.retain(|x| c7.contains(x));
                     why.push_str(&format!(
                         "; Corollary 7 allows {}",
-                        c7.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(" or ")
+                        c7.iter()
+                            .map(|x| x.to_string())
+                            .collect::<Vec<_>>()
+                            .join(" or ")
                     ));
                 }
                 (VerdictKind::Convergence, why, cs)
@@ -828,9 +853,15 @@ fn attacker_predictions(att: &[Attacker], hyp: &Option<String>, hat: &[usize]) -
         },
     });
     if fails.is_empty() {
-        let agree = att.iter().all(|a| a.zero_set == vec![ZeroPiece::Point { at: 0.0 }]);
+        let agree = att
+            .iter()
+            .all(|a| a.zero_set == vec![ZeroPiece::Point { at: 0.0 }]);
         v.push(Prediction {
-            result: if single { "Corollary 5" } else { "Corollary 6 with Corollary 4" },
+            result: if single {
+                "Corollary 5"
+            } else {
+                "Corollary 6 with Corollary 4"
+            },
             applies: agree,
             detail: if agree {
                 "the sum vanishes only at ζ = 0: agreement".into()
@@ -884,7 +915,12 @@ fn attacker(
     let block_edges: Vec<usize> = (0..c.edges.len()).filter(|&j| blk[j] == blk[k]).collect();
     let mut bn: Vec<usize> = block_edges
         .iter()
-        .flat_map(|&j| [c.edges[j].a.node().unwrap_or(nn), c.edges[j].b.node().unwrap_or(nn)])
+        .flat_map(|&j| {
+            [
+                c.edges[j].a.node().unwrap_or(nn),
+                c.edges[j].b.node().unwrap_or(nn),
+            ]
+        })
         .collect();
     bn.sort_unstable();
     bn.dedup();
@@ -893,7 +929,8 @@ fn attacker(
     let (p, q) = (e.a.node().unwrap_or(0), e.b.node().unwrap_or(0));
     let (psi_bar_method, pts) = if bridge {
         (
-            "none needed: the edge is a bridge, its terminals are disconnected without it, ψ̄ ≡ 0".to_string(),
+            "none needed: the edge is a bridge, its terminals are disconnected without it, ψ̄ ≡ 0"
+                .to_string(),
             values.iter().map(|&z| (z, 0.0)).collect::<Vec<_>>(),
         )
     } else {
@@ -928,8 +965,17 @@ fn attacker(
     // Linear networks: the closed form ψ̄ = ζ/r̄.
     let linear = if all_linear && !bridge {
         let r = effective_resistance(c, keep, p, q);
-        let w = f.params().iter().find(|x| x.0 == "w").map(|x| x.1).unwrap_or(f64::NAN);
-        let maxmu = samples.iter().map(|s| s.psi_bar.abs()).fold(0.0, f64::max).max(1e-300);
+        let w = f
+            .params()
+            .iter()
+            .find(|x| x.0 == "w")
+            .map(|x| x.1)
+            .unwrap_or(f64::NAN);
+        let maxmu = samples
+            .iter()
+            .map(|s| s.psi_bar.abs())
+            .fold(0.0, f64::max)
+            .max(1e-300);
         let dev = samples
             .iter()
             .map(|s| (s.psi_bar - s.zeta / r).abs())
@@ -951,7 +997,10 @@ fn attacker(
     let closed = linear.is_some() || (bridge && f.traits().exact);
     if !closed {
         for sgn in [1.0, -1.0] {
-            let vals: Vec<f64> = [2.0, 5.0, 10.0].iter().map(|m| sgn * m * cfg.range).collect();
+            let vals: Vec<f64> = [2.0, 5.0, 10.0]
+                .iter()
+                .map(|m| sgn * m * cfg.range)
+                .collect();
             let got = if bridge {
                 Ok(vals.iter().map(|&z| (z, 0.0)).collect::<Vec<_>>())
             } else {
@@ -1010,21 +1059,39 @@ fn attacker(
         sign: edges[k].sign,
         block_nodes: bn
             .iter()
-            .map(|&i| if i == nn { "0".to_string() } else { c.nodes[i].name.clone() })
+            .map(|&i| {
+                if i == nn {
+                    "0".to_string()
+                } else {
+                    c.nodes[i].name.clone()
+                }
+            })
             .collect(),
-        block_edges: block_edges.iter().map(|&j| c.edges[j].name.clone()).collect(),
+        block_edges: block_edges
+            .iter()
+            .map(|&j| c.edges[j].name.clone())
+            .collect(),
         single_cycle,
         psi_bar_method,
         exists_by_proposition3: prop2,
         initial_tension: pot(e.a) - pot(e.b),
         zero_tol: tol,
         sum_class: if cr.min_ratio > 0.0 {
-            format!("input strictly passive on the samples, ε = {}", fmt(cr.min_ratio))
+            format!(
+                "input strictly passive on the samples, ε = {}",
+                fmt(cr.min_ratio)
+            )
         } else if cr.max_ratio < 0.0 {
-            format!("input strictly active on the samples, ε = {}", fmt(-cr.max_ratio))
+            format!(
+                "input strictly active on the samples, ε = {}",
+                fmt(-cr.max_ratio)
+            )
         } else if holds {
             "passive, not strictly (zero away from 0)".to_string()
-        } else if samples.iter().all(|s| (s.psi_hat + s.psi_bar) * s.zeta <= tol * s.zeta.abs()) {
+        } else if samples
+            .iter()
+            .all(|s| (s.psi_hat + s.psi_bar) * s.zeta <= tol * s.zeta.abs())
+        {
             "active, not strictly".to_string()
         } else {
             "neither passive nor active".to_string()

@@ -71,7 +71,10 @@ fn power_law_is_strictly_positive_but_isp_only_on_a_range() {
     let e = edge(".model f power(w=-2 alpha=0.5)\nR1 a b f", 4.0);
     assert_eq!(e.sign, SignClass::StrictlyNegative);
     assert!(e.passivity.input_strictly_active_on_range);
-    assert!((e.passivity.sup_ratio_on_range + 1.0).abs() < 1e-15, "−2·4^(−1/2)");
+    assert!(
+        (e.passivity.sup_ratio_on_range + 1.0).abs() < 1e-15,
+        "−2·4^(−1/2)"
+    );
 }
 
 #[test]
@@ -112,7 +115,10 @@ fn josephson_is_neither_with_two_witnesses_and_a_zero_lattice() {
     assert_eq!(e.witnesses.len(), 2);
     let (p, n) = (e.witnesses[0], e.witnesses[1]);
     // The witnesses are real: ζψ(ζ) has opposite signs there.
-    assert!(p.tension * p.flow > 0.0 && n.tension * n.flow < 0.0, "{e:?}");
+    assert!(
+        p.tension * p.flow > 0.0 && n.tension * n.flow < 0.0,
+        "{e:?}"
+    );
     // Zeros kπ for |kπ| ≤ 10: k = −3..3.
     assert_eq!(e.zeros.len(), 7, "{:?}", e.zeros);
     assert!(e.zero_hull.is_none(), "periodic zeros are unbounded");
@@ -136,12 +142,18 @@ fn expression_edges_are_sampled_and_their_roots_bracketed() {
     let e = edge("B1 a b I={max(V(a,b)-1,0)+min(V(a,b)+1,0)}", 10.0);
     assert_eq!(e.zeros.len(), 1);
     let z = e.zeros[0];
-    assert!((z.lo() + 1.0).abs() < 1e-12 && (z.hi() - 1.0).abs() < 1e-12, "{z:?}");
+    assert!(
+        (z.lo() + 1.0).abs() < 1e-12 && (z.hi() - 1.0).abs() < 1e-12,
+        "{z:?}"
+    );
 }
 
 #[test]
 fn tunnel_diode_is_strictly_positive_but_not_monotone() {
-    let e = edge(".model td tunnel(ip=1 vp=0.1 is=1e-9 vt=0.025)\nR1 a b td", 1.0);
+    let e = edge(
+        ".model td tunnel(ip=1 vp=0.1 is=1e-9 vt=0.025)\nR1 a b td",
+        1.0,
+    );
     assert_eq!(e.sign, SignClass::StrictlyPositive);
     assert!(!e.monotone);
     assert_eq!(e.zeros, vec![ZeroPiece::Point { at: 0.0 }]);
@@ -157,7 +169,11 @@ fn bounds_on_a_chain_of_dead_zones() {
         "t\n.model d1 deadzone(d=1)\n.model d2 deadzone(d=2)\nR1 a b d1\nR2 b c d2\nR3 c e 1\n",
     );
     let h: Vec<_> = (0..3).map(|k| classify(&c, k, 100.0).zero_hull).collect();
-    let (a, cc, e) = (c.node("a").unwrap(), c.node("c").unwrap(), c.node("e").unwrap());
+    let (a, cc, e) = (
+        c.node("a").unwrap(),
+        c.node("c").unwrap(),
+        c.node("e").unwrap(),
+    );
     // y_a − y_c ∈ [−3, 3]: the sum of the two intervals.
     assert_eq!(corollary3(&c, &h, a, cc), Some((-3.0, 3.0)));
     // The linear edge adds nothing: y_c = y_e.
@@ -181,7 +197,9 @@ fn asymmetric_intervals_swap_against_the_orientation() {
 #[test]
 fn erratum_example1_pair_v2_v1() {
     let c = paper("example1-deadzone.cir");
-    let h: Vec<_> = (0..c.edges.len()).map(|k| classify(&c, k, 100.0).zero_hull).collect();
+    let h: Vec<_> = (0..c.edges.len())
+        .map(|k| classify(&c, k, 100.0).zero_hull)
+        .collect();
     let (v1, v2) = (c.node("v1").unwrap(), c.node("v2").unwrap());
     assert_eq!(corollary3(&c, &h, v2, v1), Some((-1.0, 1.0)));
     assert_eq!(corollary3(&c, &h, v1, v2), Some((-1.0, 1.0)));
@@ -225,7 +243,11 @@ fn verdict_agreement_for_sec5_and_f1() {
     assert_eq!(a.zero_set, vec![ZeroPiece::Point { at: 0.0 }]);
     // min (F_e − tanh)/ζ at ζ = ±100 is (F_e(100) − tanh 100)/100, F_e from
     // the series closed form (μ = 9.15439 at ζ = 100; tests/common).
-    assert!((a.min_ratio - (9.154388780992274 - 1.0) / 100.0).abs() < 1e-6, "{}", a.min_ratio);
+    assert!(
+        (a.min_ratio - (9.154388780992274 - 1.0) / 100.0).abs() < 1e-6,
+        "{}",
+        a.min_ratio
+    );
 }
 
 #[test]
@@ -264,11 +286,15 @@ fn verdict_no_verdict_names_the_hypothesis() {
     assert_eq!(r.verdict, VerdictKind::NoVerdict);
     assert!(r.failed_hypothesis.as_deref().unwrap().contains("source"));
     // Two negative edges on one cycle.
-    let c = circuit("t\n.model n linear(w=-0.1)\nR1 a b 1\nR2 b c 1\nR3 c a n\nR4 a b n\n.ic V(a)=1\n");
+    let c =
+        circuit("t\n.model n linear(w=-0.1)\nR1 a b 1\nR2 b c 1\nR3 c a n\nR4 a b n\n.ic V(a)=1\n");
     let r = analyze(&c, &cfg()).unwrap();
     assert_eq!(r.verdict, VerdictKind::NoVerdict);
     let h = r.failed_hypothesis.unwrap();
-    assert!(h.contains("common cycle") && h.contains("r3") && h.contains("r4"), "{h}");
+    assert!(
+        h.contains("common cycle") && h.contains("r3") && h.contains("r4"),
+        "{h}"
+    );
     // A non-monotone strictly positive edge in a signed network.
     let c = circuit(
         "t\n.model td tunnel(ip=1 vp=0.1 is=1e-9 vt=0.025)\n.model n linear(w=-0.1)\nR1 a b td\nR2 b c 1\nR3 c a n\n",
@@ -290,7 +316,10 @@ fn linear_triangle_threshold_is_one_over_r_bar() {
     let l = r.attackers[0].linear.as_ref().unwrap();
     assert!((l.r_bar - 2.0).abs() < 1e-12, "{}", l.r_bar);
     assert!(l.sweep_relative_deviation < 1e-9);
-    assert!(!r.attackers[0].range_only, "closed form for linear networks");
+    assert!(
+        !r.attackers[0].range_only,
+        "closed form for linear networks"
+    );
     assert_eq!(r.verdict, VerdictKind::Agreement);
     assert_eq!(r.predicted_agreement_value, Some(1.0));
     let r = analyze(&net(-0.6), &cfg()).unwrap();
@@ -304,7 +333,9 @@ fn linear_triangle_threshold_is_one_over_r_bar() {
 #[test]
 fn a_bridge_attacker_needs_no_sweep() {
     // k̂ a dead zone hanging off a strictly positive triangle.
-    let c = circuit("t\n.model dz deadzone(d=1)\nR1 a b 1\nR2 b c 1\nR3 c a 1\nR4 c d dz\n.ic V(a)=1 V(d)=5\n");
+    let c = circuit(
+        "t\n.model dz deadzone(d=1)\nR1 a b 1\nR2 b c 1\nR3 c a 1\nR4 c d dz\n.ic V(a)=1 V(d)=5\n",
+    );
     let r = analyze(&c, &cfg()).unwrap();
     assert_eq!(r.verdict, VerdictKind::Convergence);
     assert_eq!(r.possible_cluster_counts, vec![1, 2]);
@@ -414,17 +445,33 @@ fn random_small_signed_networks_simulate_as_predicted() {
                 assert_eq!(o.clusters.len(), 1, "{text}");
                 // Conservation: the value is the capacitance-weighted mean.
                 let want = r.predicted_agreement_value.unwrap();
-                assert!((o.clusters[0].value - want).abs() <= 1e-6 * (1.0 + want.abs()), "{text}");
+                assert!(
+                    (o.clusters[0].value - want).abs() <= 1e-6 * (1.0 + want.abs()),
+                    "{text}"
+                );
             }
             VerdictKind::Convergence => {
                 assert_eq!(o.outcome, Outcome::SteadyState, "{text}");
-                assert!(r.possible_cluster_counts.contains(&o.clusters.len()), "{text}");
+                assert!(
+                    r.possible_cluster_counts.contains(&o.clusters.len()),
+                    "{text}"
+                );
             }
             _ => {}
         }
-        assert!(o.consistent || o.outcome == Outcome::NotSteady, "{text}\n{}", o.comparison);
+        assert!(
+            o.consistent || o.outcome == Outcome::NotSteady,
+            "{text}\n{}",
+            o.comparison
+        );
     }
     // Both kinds occur, so the test exercises both implications.
-    assert!(kinds.get("agreement").copied().unwrap_or(0) >= 2, "{kinds:?}");
-    assert!(kinds.get("not-guaranteed").copied().unwrap_or(0) >= 2, "{kinds:?}");
+    assert!(
+        kinds.get("agreement").copied().unwrap_or(0) >= 2,
+        "{kinds:?}"
+    );
+    assert!(
+        kinds.get("not-guaranteed").copied().unwrap_or(0) >= 2,
+        "{kinds:?}"
+    );
 }
