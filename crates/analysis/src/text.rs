@@ -226,6 +226,9 @@ pub fn render(file: &str, r: &Report, obs: Option<&Observation>) -> String {
             s,
             "  condition (ψ_{k} + ψ̄)·ζ ≥ 0: {}",
             match (a.holds_on_range, a.witness) {
+                (true, None) if a.linear.is_some() => {
+                    "holds for every ζ (linear network: closed form)".to_string()
+                }
                 (true, None) => "holds on the samples".to_string(),
                 (true, Some(w)) => format!("holds on the range, FAILS beyond it at ζ = {}", fmt(w)),
                 (false, Some(w)) => format!("FAILS at ζ = {}", fmt(w)),

@@ -475,3 +475,84 @@ fn random_small_signed_networks_simulate_as_predicted() {
         "{kinds:?}"
     );
 }
+
+// ---------------------------------------------------------------------------
+// the F3 table and a text snapshot
+
+/// The section V path e1–e3 in series: ζ(μ) = Σ sgn(μ)(|μ|/w)^{1/α}, the
+/// closed-form inverse of F_e.
+fn series_zeta(mu: f64) -> f64 {
+    [(3.0, 0.4), (2.0, 0.5), (4.0, 0.2)]
+        .iter()
+        .map(|&(w, a): &(f64, f64)| mu.signum() * (mu.abs() / w).powf(1.0 / a))
+        .sum()
+}
+
+fn series_mu(z: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0f64, 64.0f64);
+    for _ in 0..200 {
+        let m = 0.5 * (lo + hi);
+        if series_zeta(m) < z.abs() {
+            lo = m
+        } else {
+            hi = m
+        }
+    }
+    z.signum() * 0.5 * (lo + hi)
+}
+
+/// Every point of F3's table lies on −F_e (closed form, to 1e-12 relative in
+/// ζ), F3 = −F_e(9) beyond ±9, and F_e + F3 ≥ 0 with at most 4e-6 between
+/// the points (the chords of a concave function; checked at 7 points per
+/// segment against the bisected closed form, good to 1e-14).
+#[test]
+fn f3_table_is_minus_fe_on_minus9_9() {
+    let c = paper("sec5-f3.cir");
+    let f = c.edges[13].func.clone();
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../netlists/paper/sec5-f3.cir"),
+    )
+    .unwrap();
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    for l in text.lines().filter(|l| l.starts_with("+ (")) {
+        for p in l[2..].split_whitespace() {
+            let p = p.trim_start_matches('(').trim_end_matches(')');
+            let (a, b) = p.split_once(',').unwrap();
+            pts.push((a.parse().unwrap(), b.parse().unwrap()));
+        }
+    }
+    assert_eq!(pts.len(), 2003);
+    let fe9 = series_mu(9.0);
+    for &(z, y) in &pts {
+        if z.abs() <= 9.0 && z != 0.0 {
+            assert!(
+                (series_zeta(-y) - z).abs() <= 1e-12 * z.abs().max(1e-9),
+                "({z}, {y})"
+            );
+        } else if z.abs() > 9.0 {
+            assert!((y + fe9 * z.signum()).abs() < 1e-12);
+        }
+        assert_eq!(f.eval(z), y);
+    }
+    let mut worst = 0.0f64;
+    for w in pts.windows(2) {
+        for k in 1..8 {
+            let z = w[0].0 + (w[1].0 - w[0].0) * k as f64 / 8.0;
+            let h = (series_mu(z) + f.eval(z)) * z.signum();
+            assert!(h >= -1e-12, "F_e + F3 < 0 at {z}: {h}");
+            if z.abs() <= 9.0 {
+                worst = worst.max(h);
+            }
+        }
+    }
+    assert!(worst <= 4e-6, "{worst}");
+}
+
+#[test]
+fn snapshot_linear_triangle_at_the_threshold() {
+    let c = circuit(
+        "t\n.model n linear(w=-0.5)\nR1 a b 1\nR2 b c 1\nR3 a c n\n.ic V(a)=3 V(b)=-1 V(c)=1\n",
+    );
+    let r = analyze(&c, &cfg()).unwrap();
+    insta::assert_snapshot!(sncircuit_analysis::text::render("triangle.cir", &r, None));
+}
