@@ -99,8 +99,8 @@ pub fn corollary3(
 
 /// The formula as printed in the paper (z_max = min over simple paths of
 /// Σ (−1)^{p_k} I_k^R, z_min = max of Σ (−1)^{p_k} I_k^L), by enumerating
-/// simple paths. Only for small graphs: `None` beyond 100 000 paths or when
-/// no path exists. For the erratum's worked example and its test.
+/// simple paths. Only for small graphs: `None` when the search would take
+/// more than 10^6 steps or no path exists. For the erratum's worked example and its test.
 pub fn printed_bounds(
     c: &Circuit,
     hulls: &[Option<(f64, f64)>],
@@ -130,11 +130,15 @@ pub fn printed_bounds(
         best: &mut (f64, f64),
         paths: &mut usize,
     ) -> bool {
+        // Every call counts, dead ends too: a dense graph cannot make this hang.
+        *paths += 1;
+        if *paths > 1_000_000 {
+            return false;
+        }
         if u == t {
-            *paths += 1;
             best.0 = best.0.max(lo);
             best.1 = best.1.min(hi);
-            return *paths <= 100_000;
+            return true;
         }
         seen[u] = true;
         for &(w, s, l, r) in &adj[u] {
@@ -147,5 +151,5 @@ pub fn printed_bounds(
         true
     }
     let complete = dfs(&adj, i, j, 0.0, 0.0, &mut seen, &mut best, &mut paths);
-    (complete && paths > 0).then_some(best)
+    (complete && best.1.is_finite()).then_some(best)
 }

@@ -556,3 +556,43 @@ fn snapshot_linear_triangle_at_the_threshold() {
     let r = analyze(&c, &cfg()).unwrap();
     insta::assert_snapshot!(sncircuit_analysis::text::render("triangle.cir", &r, None));
 }
+
+/// An attacker that passes on [−100, 100] and fails beyond: ψ = −0.05ζ
+/// against F_e, which grows like 4ζ^{0.2}. F_e(100) = 9.15 > 5, but
+/// F_e(500) < 4·500^{0.2} = 13.9 < 25 = 0.05·500. The probes must catch it.
+#[test]
+fn an_attacker_that_fails_only_beyond_the_range_is_not_guaranteed() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../netlists/paper/sec5.cir");
+    let text = std::fs::read_to_string(path)
+        .unwrap()
+        .replace(".end", ".model weak linear(w=-0.05)\nRe14 v1 v4 weak\n.end");
+    let r = analyze(&circuit(&text), &cfg()).unwrap();
+    let a = &r.attackers[0];
+    assert!(a.holds_on_range, "passes on the samples of [-100, 100]");
+    assert_eq!(r.verdict, VerdictKind::NotGuaranteed);
+    let w = r.witness_zeta.unwrap();
+    assert!(w.abs() > 100.0, "{w}");
+    assert!(r.reason.contains("beyond the range"), "{}", r.reason);
+}
+
+#[test]
+fn printed_bounds_give_up_on_dense_graphs_instead_of_hanging() {
+    let mut t = String::from("k12\n.model dz deadzone(d=1)\n");
+    let mut k = 0;
+    for a in 0..12 {
+        for b in a + 1..12 {
+            k += 1;
+            t.push_str(&format!("R{k} n{a} n{b} dz\n"));
+        }
+    }
+    let c = circuit(&t);
+    let h: Vec<_> = (0..c.edges.len())
+        .map(|k| classify(&c, k, 10.0).zero_hull)
+        .collect();
+    let start = std::time::Instant::now();
+    assert_eq!(printed_bounds(&c, &h, 0, 11), None);
+    assert!(start.elapsed().as_secs() < 10);
+    // The shortest-path bound is immediate: the direct edge, [−1, 1].
+    assert_eq!(corollary3(&c, &h, 0, 11), Some((-1.0, 1.0)));
+}
