@@ -341,7 +341,13 @@ struct Criterion {
 }
 
 fn criterion(samples: &[Sample], tol: f64) -> Criterion {
-    let h: Vec<f64> = samples.iter().map(|s| s.psi_hat + s.psi_bar).collect();
+    // Values within the zero tolerance are zero: what is left of them is the
+    // sweep's (or the table's) rounding, not a property of the network.
+    let h: Vec<f64> = samples
+        .iter()
+        .map(|s| s.psi_hat + s.psi_bar)
+        .map(|h| if h.abs() <= tol { 0.0 } else { h })
+        .collect();
     let z: Vec<f64> = samples.iter().map(|s| s.zeta).collect();
     let (mut min_r, mut at_min, mut max_r, mut at_max) =
         (f64::INFINITY, f64::NAN, f64::NEG_INFINITY, f64::NAN);
