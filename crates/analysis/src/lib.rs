@@ -1,7 +1,14 @@
 //! The paper's theory as computations on a [`Circuit`]: clusters of final
-//! potentials, the distance bounds of the distance corollary, and the
+//! potentials, the distance bounds of Corollary 3, and the
 //! signed structure of a network (which edges are strictly positive, and
 //! whether the strictly positive edges span the graph).
+//!
+//! `sncircuit analyze` is built from the modules: [`edge`] classifies each
+//! edge (Definitions 3–5, ε on a range, I_k), [`bounds`] computes Corollary 3
+//! (and documents the erratum), [`theory`] applies Theorem 1, Corollaries
+//! 1–2 and Theorem 2 with Corollaries 5–7 (ψ̄ by the Algorithm 1 sweep of
+//! `sncircuit-solve`) and gives the verdict, [`simulate`] checks it against
+//! a transient, and [`text`] renders the report.
 
 pub mod bounds;
 pub mod edge;
