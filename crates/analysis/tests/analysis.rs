@@ -596,3 +596,37 @@ fn printed_bounds_give_up_on_dense_graphs_instead_of_hanging() {
     // The shortest-path bound is immediate: the direct edge, [−1, 1].
     assert_eq!(corollary3(&c, &h, 0, 11), Some((-1.0, 1.0)));
 }
+
+#[test]
+fn pair_bounds_need_a_positive_network() {
+    let r = analyze(
+        &paper("sec5-f3.cir"),
+        &Config {
+            pair: Some(("v1".into(), "v4".into())),
+            ..cfg()
+        },
+    )
+    .unwrap();
+    let b = r.bounds.unwrap();
+    assert!(!b.applies && b.z_min.is_none() && b.detail.contains("positive network"));
+    let e = analyze(
+        &paper("sec5.cir"),
+        &Config {
+            pair: Some(("v1".into(), "nope".into())),
+            ..cfg()
+        },
+    )
+    .unwrap_err();
+    assert!(e.contains("no node named `nope`"), "{e}");
+    // Strictly positive: every constraint is 0, so the limit difference is 0.
+    let r = analyze(
+        &paper("sec5.cir"),
+        &Config {
+            pair: Some(("v1".into(), "v11".into())),
+            ..cfg()
+        },
+    )
+    .unwrap();
+    let b = r.bounds.unwrap();
+    assert_eq!((b.z_min, b.z_max), (Some(0.0), Some(0.0)));
+}
