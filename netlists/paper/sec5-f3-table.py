@@ -1,3 +1,15 @@
+"""Writes the pwl table of the attacker F3 in sec5-f3.cir.
+
+F_e, the equivalent edge function between v1 and v4 of the section V network
+without e14, is the inverse of the series relation of the path e1-e3:
+zeta(mu) = sum_k (mu/w_k)^(1/alpha_k), (w, alpha) = (3, 0.4), (2, 0.5), (4, 0.2).
+The table holds exact points (z, -F_e(z)) (F_e by bisection) on [-9, 9], spaced
+from z = 9 down so that the chord stays within TOL of F_e (F_e is concave on
+z > 0), plus (+-10, -+F_e(9)) so that F3 = -F_e(9) sgn z beyond |z| = 9.
+
+Usage: python3 sec5-f3-table.py TOL OUT     (sec5-f3.cir: TOL = 4e-6)
+OUT gets the '+ (z,i) ...' continuation lines of the `.model f3 pwl` card.
+"""
 import math
 E=[(3,0.4),(2,0.5),(4,0.2)]
 def zeta(mu): return sum((mu/w)**(1/a) for w,a in E)
