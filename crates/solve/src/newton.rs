@@ -310,8 +310,12 @@ fn add_extra(sys: &System, extra: &Extra, x: &[f64], y: &[f64], r: &mut [f64], s
             // its two terms, sets the scale of the relative KCL test.
             let t = extra.diag[k] * x[k] - extra.rhs[k];
             r[k] += t;
-            scale[k] = scale[k].max(t.abs())
-                + extra.floor_ratio * ((extra.diag[k] * x[k]).abs() + extra.rhs[k].abs());
+            let fl = extra.floor_ratio * ((extra.diag[k] * x[k]).abs() + extra.rhs[k].abs());
+            scale[k] = if sys.scale_by_sum {
+                scale[k] + t.abs() + fl
+            } else {
+                scale[k].max(t.abs()) + fl
+            };
         }
     }
     if extra.shunt != 0.0 {
@@ -319,7 +323,11 @@ fn add_extra(sys: &System, extra: &Extra, x: &[f64], y: &[f64], r: &mut [f64], s
             if let Some(v) = sys.node_var[n] {
                 let t = extra.shunt * yn;
                 r[v as usize] += t;
-                scale[v as usize] = scale[v as usize].max(t.abs());
+                scale[v as usize] = if sys.scale_by_sum {
+                    scale[v as usize] + t.abs()
+                } else {
+                    scale[v as usize].max(t.abs())
+                };
             }
         }
     }

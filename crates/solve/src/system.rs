@@ -80,6 +80,11 @@ pub struct System {
     src_tree: Vec<(usize, usize, Option<usize>, bool)>,
     /// Scale on every source (source stepping).
     pub source_scale: f64,
+    /// The relative KCL test's scale per unknown: max|current| at DC (the
+    /// acceptance test of [`crate::verify`]), Σ|current| in transients,
+    /// where the scale also holds the capacitor current (see
+    /// [`System::residual`]).
+    pub scale_by_sum: bool,
     /// Per node: the number of edges at it (for messages).
     pub degree: Vec<u32>,
     /// Nodes collapsed onto others by the hanging-block reduction.
@@ -336,6 +341,7 @@ impl System {
             pins,
             src_tree,
             source_scale: 1.0,
+            scale_by_sum: !prune,
             degree,
             collapsed,
         })
@@ -405,22 +411,32 @@ impl System {
     }
 
     /// Residual per unknown: Σ edge currents leaving the group − injections.
-    /// Also records max|term| per unknown in `scale`: the relative KCL test
-    /// is |r| ≤ reltol·max|current at the node| + abstol, the test
-    /// [`crate::verify`] applies to every returned state. (A sum of |terms|
-    /// would let a series chain carrying I keep a residual of 2·reltol·I.)
+    /// Also records the scale of the relative KCL test per unknown in
+    /// `scale`. At DC it is max|term|: the test is |r| ≤ reltol·max|current
+    /// at the node| + abstol, the one [`crate::verify`] applies to every
+    /// returned state (a sum of |terms| would let a series chain carrying I
+    /// keep a residual of 2·reltol·I). Transients keep SPICE's sum of
+    /// |terms| with the capacitor current ([`System::scale_by_sum`]).
     pub fn residual(&self, i: &[f64], r: &mut [f64], scale: &mut [f64]) {
         r.iter_mut().for_each(|v| *v = 0.0);
         scale.iter_mut().for_each(|v| *v = 0.0);
+        let sum = self.scale_by_sum;
+        let acc = |s: &mut f64, c: f64| {
+            if sum {
+                *s += c.abs()
+            } else {
+                *s = s.max(c.abs())
+            }
+        };
         for (k, e) in self.edges.iter().enumerate() {
             let c = i[k];
             if let Some(a) = e.va {
                 r[a as usize] += c;
-                scale[a as usize] = scale[a as usize].max(c.abs());
+                acc(&mut scale[a as usize], c);
             }
             if let Some(b) = e.vb {
                 r[b as usize] -= c;
-                scale[b as usize] = scale[b as usize].max(c.abs());
+                acc(&mut scale[b as usize], c);
             }
         }
         for (s, &(p, q)) in self.isrc_terms.iter().enumerate() {
@@ -428,11 +444,11 @@ impl System {
             // The source draws `val` from p and delivers it to q.
             if let Some(v) = p.and_then(|p| self.node_var[p as usize]) {
                 r[v as usize] += val;
-                scale[v as usize] = scale[v as usize].max(val.abs());
+                acc(&mut scale[v as usize], val);
             }
             if let Some(v) = q.and_then(|q| self.node_var[q as usize]) {
                 r[v as usize] -= val;
-                scale[v as usize] = scale[v as usize].max(val.abs());
+                acc(&mut scale[v as usize], val);
             }
         }
     }
