@@ -130,7 +130,7 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
             netlist.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "the bundled section V network".into())
         );
         let mut pts: Vec<(f64, f64)> = r.points.iter().map(|p| (p.value, p.response)).collect();
-        pts.sort_by(|x, y| x.0.partial_cmp(&y.0).unwrap());
+        pts.sort_by(|x, y| x.0.total_cmp(&y.0));
         pts.dedup_by(|x, y| x.0 == y.0);
         for (k, (z, m)) in pts.iter().enumerate() {
             if k % 4 == 0 {

@@ -22,9 +22,7 @@ pub struct Cluster {
 pub fn clusters(values: &[f64], tol: f64) -> Vec<Cluster> {
     let mut idx: Vec<usize> = (0..values.len()).collect();
     idx.sort_by(|&a, &b| {
-        values[b]
-            .partial_cmp(&values[a])
-            .unwrap_or(std::cmp::Ordering::Equal)
+        values[b].total_cmp(&values[a])
     });
     let mut out: Vec<Cluster> = Vec::new();
     let mut cur: Vec<usize> = Vec::new();
@@ -104,8 +102,7 @@ fn shortest(
     }
     impl Ord for Item {
         fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-            o.0.partial_cmp(&self.0)
-                .unwrap_or(std::cmp::Ordering::Equal)
+            o.0.total_cmp(&self.0)
         }
     }
     let mut dist = vec![f64::INFINITY; adj.len()];

@@ -89,7 +89,7 @@ impl Edges {
             })
             .filter(|s| s.is_finite() && *s > 0.0)
             .collect();
-        slopes.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        slopes.sort_by(f64::total_cmp);
         let g_ref = slopes.get(slopes.len() / 2).copied().unwrap_or(1.0);
         Edges {
             cc,
@@ -412,7 +412,15 @@ fn merit(
 fn fill_report(rep: &mut Report, tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64]) {
     let wt = weights(tol, w);
     let (_, wr, wri, wmm, wmi) = merit(tol, edges, &wt, &w.r, &w.v, vhat);
-    rep.residual_abs = w.r.iter().fold(0.0, |a, b| a.max(b.abs()));
+    // NaN-propagating maximum (f64::max would drop a NaN residual and report
+    // the state as settled).
+    rep.residual_abs = w.r.iter().fold(0.0, |a: f64, b| {
+        if a.is_nan() || b.is_nan() {
+            f64::NAN
+        } else {
+            a.max(b.abs())
+        }
+    });
     rep.residual_rel =
         w.r.iter()
             .zip(&w.scale)
@@ -458,13 +466,14 @@ pub fn merit_at(
 /// Whether the current evaluation meets the residual tolerances.
 fn residual_ok(tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64]) -> bool {
     for (k, &r) in w.r.iter().enumerate() {
-        if r.abs() > tol.abstol + tol.reltol * w.scale[k] {
+        // Written as !(≤) so that a NaN residual fails the test.
+        if !(r.abs() <= tol.abstol + tol.reltol * w.scale[k]) {
             return false;
         }
     }
     for k in 0..w.v.len() {
         if edges.cc[k]
-            && (w.v[k] - vhat[k]).abs() > tol.vntol + tol.reltol * w.v[k].abs().max(vhat[k].abs())
+            && !((w.v[k] - vhat[k]).abs() <= tol.vntol + tol.reltol * w.v[k].abs().max(vhat[k].abs()))
         {
             return false;
         }

@@ -417,7 +417,7 @@ impl Dc {
             .enumerate()
             .map(|(k, r)| (k, r.abs()))
             .collect();
-        nodes.sort_by(|a, b| b.1.partial_cmp(&a.1).unwrap_or(std::cmp::Ordering::Equal));
+        nodes.sort_by(|a, b| b.1.total_cmp(&a.1));
         let var_name = |v: usize| -> String {
             let ns: Vec<&str> = (0..self.sys.nnodes)
                 .filter(|&n| self.sys.node_var[n] == Some(v as u32))
@@ -436,7 +436,7 @@ impl Dc {
             .filter(|&k| self.edges.cc[k])
             .map(|k| (k, (self.work.v[k] - self.state.vhat[k]).abs()))
             .collect();
-        es.sort_by(|a, b| b.1.partial_cmp(&a.1).unwrap_or(std::cmp::Ordering::Equal));
+        es.sort_by(|a, b| b.1.total_cmp(&a.1));
         let worst_edges = es
             .iter()
             .take(3)

@@ -17,6 +17,7 @@ use crate::newton::{evaluate, factor, hybrid, Extra, HybridOpts, Report};
 use crate::op::{Dc, DcError, OpSolution, Strategy};
 use crate::system::SweepParam;
 use sncircuit_model::{Circuit, Source, Term};
+use sncircuit_model::family::num;
 
 /// What to sweep.
 #[derive(Debug, Clone)]
@@ -699,12 +700,30 @@ pub fn grid(
     }
     if let Some(h) = step {
         if !(h > 0.0) || !h.is_finite() {
-            return Err(format!("--step {h} must be a positive number"));
+            return Err(format!("--step {} must be a positive number", num(h)));
         }
-        let n = ((stop - start).abs() / h + 1e-9).floor() as usize + 1;
-        if n > 10_000_000 {
+        // Count the points in f64 first: `span / h` can be 1e308 or infinite
+        // (the span of -1e308..1e308 overflows), and `as usize` saturates, so
+        // the limit must be checked before anything is converted or allocated.
+        let span = (stop - start).abs();
+        let count = span / h + 1e-9;
+        if !count.is_finite() || count.floor() + 1.0 > MAX_POINTS as f64 {
             return Err(format!(
-                "the sweep would have {n} points (limit 10^7); use a larger step"
+                "the sweep from {} to {} with --step {} would have {} points (limit 10^7); use a larger step",
+                num(start),
+                num(stop),
+                num(h),
+                if count.is_finite() { format!("{:.3e}", count.floor() + 1.0) } else { "infinitely many".into() }
+            ));
+        }
+        let n = count.floor() as usize + 1;
+        // A step below the spacing of f64 at the bounds would repeat values.
+        let big = start.abs().max(stop.abs());
+        if n > 1 && big + h == big {
+            return Err(format!(
+                "--step {} is below the resolution of a double at {}; use a larger step",
+                num(h),
+                num(big)
             ));
         }
         let s = if stop >= start { h } else { -h };
@@ -720,20 +739,32 @@ pub fn grid(
     if n == 0 {
         return Err("--points must be at least 1".into());
     }
-    if n > 10_000_000 {
+    if n > MAX_POINTS {
         return Err("--points is limited to 10^7".into());
     }
     if n == 1 {
         return Ok(vec![start]);
     }
-    let h = (stop - start).abs() / (n - 1) as f64;
+    // start·(1 − t) + stop·t stays finite when stop − start overflows.
+    let m = (n - 1) as f64;
+    let lerp = |k: f64| {
+        if (stop - start).is_finite() {
+            start + (stop - start) * k / m
+        } else {
+            start * (1.0 - k / m) + stop * (k / m)
+        }
+    };
+    let h = (stop / 2.0 - start / 2.0).abs() * 2.0 / (n - 1) as f64;
     let mut v: Vec<f64> = (0..n)
-        .map(|k| tidy(start + (stop - start) * k as f64 / (n - 1) as f64, h))
+        .map(|k| tidy(lerp(k as f64), h))
         .collect();
     v[0] = start;
     v[n - 1] = stop;
     Ok(v)
 }
+
+/// The most sample points a sweep may have.
+const MAX_POINTS: usize = 10_000_000;
 
 /// Chooses a strategy label for points of a sweep.
 pub fn strategy_label(r: &SweepResult) -> Strategy {
@@ -741,5 +772,54 @@ pub fn strategy_label(r: &SweepResult) -> Strategy {
         Strategy::Continuation
     } else {
         r.first.strategy
+    }
+}
+
+#[cfg(test)]
+mod grid_tests {
+    use super::grid;
+
+    /// Steps so small that the point count overflows usize (or is infinite)
+    /// used to wrap in `as usize` and index out of bounds; they must be
+    /// refused by the 10^7 limit with a short message.
+    #[test]
+    fn tiny_steps_and_huge_spans_are_refused() {
+        for (a, b, h) in [
+            (-1.0, 1.0, 1e-300),
+            (-1.0, 1.0, 1e-19),
+            (-1.0, 1.0, 5e-324),
+            (-1e308, 1e308, 1.0),
+            (0.0, 1.0, 1e-7),
+        ] {
+            let e = grid(a, b, None, Some(h)).expect_err("over the limit");
+            assert!(e.contains("limit 10^7"), "{e}");
+            assert!(e.len() < 200, "message not bounded: {e}");
+        }
+    }
+
+    /// A step below the f64 spacing at the bounds would repeat values.
+    #[test]
+    fn step_below_resolution_is_refused() {
+        let e = grid(1e20, 1e20 + 1e5, None, Some(1.0)).expect_err("below ulp");
+        assert!(e.contains("resolution"), "{e}");
+    }
+
+    /// Evenly spaced points across a span that overflows f64 stay finite,
+    /// ordered and end exactly at the bounds.
+    #[test]
+    fn points_across_an_overflowing_span_are_finite() {
+        let v = grid(-1e308, 1e308, Some(5), None).unwrap();
+        assert_eq!(v.len(), 5);
+        assert_eq!((v[0], v[4]), (-1e308, 1e308));
+        assert!(v.iter().all(|x| x.is_finite()), "{v:?}");
+        assert!(v.windows(2).all(|w| w[0] < w[1]), "{v:?}");
+        assert_eq!(v[2], 0.0);
+    }
+
+    /// The limit itself: exactly 10^7 points is allowed (0..=9 999 999).
+    #[test]
+    fn the_limit_is_inclusive() {
+        assert_eq!(grid(0.0, 9_999_999.0, None, Some(1.0)).unwrap().len(), 10_000_000);
+        assert!(grid(0.0, 10_000_000.0, None, Some(1.0)).is_err());
     }
 }

@@ -456,10 +456,7 @@ pub fn transient(
         if !big.is_empty() {
             let mut big = big;
             big.sort_by(|a, b| {
-                y_new[*b]
-                    .abs()
-                    .partial_cmp(&y_new[*a].abs())
-                    .unwrap_or(std::cmp::Ordering::Equal)
+                y_new[*b].abs().total_cmp(&y_new[*a].abs())
             });
             if !spec.every_step && times.last() != Some(&t) {
                 times.push(t);

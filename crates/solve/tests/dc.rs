@@ -153,7 +153,7 @@ fn sec5_path_matches_series_closed_form() {
     let (w, a) = ([3.0, 2.0, 4.0], [0.4, 0.5, 0.2]);
     let mut values = grid(-100.0, 100.0, Some(201), None).unwrap();
     values.extend([-1e-6, -1e-9, 1e-12, 1e-9, 3e-7, 1e-4]);
-    values.sort_by(|x, y| x.partial_cmp(y).unwrap());
+    values.sort_by(f64::total_cmp);
     let pts = alg1(&c, "v1", "v4", values);
     for (z, mu) in pts {
         let want = chain_mu(&w, &a, z);

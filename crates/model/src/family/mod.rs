@@ -420,7 +420,7 @@ pub fn sample_traits(f: &dyn Fn(f64) -> (f64, f64)) -> EdgeTraits {
         }
         x *= 10.0;
     }
-    grid.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    grid.sort_by(f64::total_cmp);
     let vals: Vec<(f64, f64, f64)> = grid
         .iter()
         .map(|&v| {
@@ -559,7 +559,7 @@ pub fn sample_traits(f: &dyn Fn(f64) -> (f64, f64)) -> EdgeTraits {
 }
 
 fn grid_next(grid: &[f64], x: f64) -> f64 {
-    match grid.binary_search_by(|g| g.partial_cmp(&x).unwrap()) {
+    match grid.binary_search_by(|g| g.partial_cmp(&x).unwrap_or(std::cmp::Ordering::Less)) {
         Ok(i) => grid.get(i + 1).copied().unwrap_or(f64::NAN),
         Err(_) => f64::NAN,
     }

@@ -92,7 +92,7 @@ impl Pwl {
         // and the end slopes.
         let mut xs: Vec<f64> = pts.iter().map(|p| p.0).collect();
         xs.push(0.0);
-        xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        xs.sort_by(f64::total_cmp);
         xs.dedup();
         let lo = xs[0];
         let hi = *xs.last().unwrap();
