@@ -148,9 +148,16 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     };
     let r = match transient(c, &spec, a.tol.solver.backend()) {
         Ok(r) => r,
-        Err(TranError::StepTooSmall { time, step, detail }) => {
+        Err(TranError::StepTooSmall {
+            time, step, detail, ..
+        }) => {
             return Err(Failure::NoConvergence(format!(
-                "error: the transient stopped at t = {time:e}: timestep too small (h = {step:e}){detail}\n  = help: check for edges whose current is not defined there, or loosen .options reltol\n"
+                "error: the transient stopped at t = {time:.6e}: timestep too small (h = {step:.3e}, below .options delmin){detail}\n  = help: check for edges whose current is not defined there, or loosen .options reltol\n"
+            )))
+        }
+        Err(e @ TranError::StepLimit { .. }) => {
+            return Err(Failure::NoConvergence(format!(
+                "error: {e}\n  = help: if the network really needs this many steps, raise .options maxsteps; otherwise loosen .options reltol or look at the named edge\n"
             )))
         }
         Err(e) => return Err(Failure::NoConvergence(format!("error: the transient failed: {e}\n"))),

@@ -125,6 +125,12 @@ pub struct Options {
     /// sncircuit: clusters are nodes whose final potentials agree within
     /// this tolerance (absolute, in volts) (1e-6).
     pub cluster_tol: f64,
+    /// Smallest transient step, in seconds; 0 means SPICE's rule,
+    /// 1e-11·tmax (ngspice's delmin).
+    pub delmin: f64,
+    /// sncircuit: most transient steps (accepted + rejected) a run may
+    /// attempt; 0 means max(10⁶, 10·tstop/tmax).
+    pub maxsteps: u64,
 }
 
 impl Default for Options {
@@ -140,6 +146,8 @@ impl Default for Options {
             chgtol: 1e-14,
             divergence: 1e9,
             cluster_tol: 1e-6,
+            delmin: 0.0,
+            maxsteps: 0,
         }
     }
 }

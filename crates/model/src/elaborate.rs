@@ -1059,6 +1059,8 @@ impl<'a> Elab<'a> {
             "chgtol",
             "divergence",
             "cluster_tol",
+            "delmin",
+            "maxsteps",
         ];
         let name = o.name.text.as_str();
         let Some(vexpr) = &o.value else {
@@ -1091,12 +1093,17 @@ impl<'a> Elab<'a> {
             "itl1" => d.itl1.to_string(),
             "itl4" => d.itl4.to_string(),
             "trtol" => crate::family::num(d.trtol),
+            "delmin" => "1e-11·tmax".into(),
+            "maxsteps" => "max(10⁶, 10·tstop/tmax)".into(),
             _ => crate::family::num(d.divergence),
         };
         let bad = |what: &str| {
             Diagnostic::error(
                 codes::BAD_OPTION,
-                format!("option `{name}` must be {what} (got {v})"),
+                format!(
+                    "option `{name}` must be {what} (got {})",
+                    crate::family::num(v)
+                ),
             )
             .at(vexpr.span)
             .label("out of range")
@@ -1150,6 +1157,18 @@ impl<'a> Elab<'a> {
                     return Err(bad("positive"));
                 }
                 opts.divergence = v
+            }
+            "delmin" => {
+                if !(v > 0.0 && v.is_finite()) {
+                    return Err(bad("a positive time in seconds"));
+                }
+                opts.delmin = v
+            }
+            "maxsteps" => {
+                if !(1.0..=1e15).contains(&v) {
+                    return Err(bad("a step count between 1 and 10¹⁵"));
+                }
+                opts.maxsteps = v as u64
             }
             _ => {
                 let d = Diagnostic::warning(

@@ -53,9 +53,8 @@ impl Parsed {
 /// Parses a deck from a file on disk.
 pub fn parse_file(path: &Path) -> Parsed {
     let name = path.display().to_string();
-    match std::fs::read(path) {
-        Ok(bytes) => {
-            let text = String::from_utf8_lossy(&bytes).into_owned();
+    match crate::source::read_source(path, crate::source::MAX_SOURCE_BYTES) {
+        Ok(text) => {
             let canon = std::fs::canonicalize(path).ok();
             let base = path.parent().map(Path::to_path_buf);
             parse_source(name, canon, text, base)
@@ -75,7 +74,12 @@ pub fn parse_file(path: &Path) -> Parsed {
                     codes::READ,
                     format!("cannot read `{name}`: {e}"),
                 )
-                .help("check the path; the netlist is the last argument")],
+                .help(match e {
+                    crate::source::ReadError::Io(_) => {
+                        "check the path; the netlist is the last argument"
+                    }
+                    _ => e.help(),
+                })],
             }
         }
     }
@@ -540,16 +544,19 @@ impl Parser {
                 .help("remove one of the .include cards of the cycle"),
             );
         }
-        let text = match std::fs::read(&canon) {
-            Ok(b) => String::from_utf8_lossy(&b).into_owned(),
+        let budget = crate::source::MAX_SOURCE_BYTES.saturating_sub(self.sources.total_bytes());
+        let text = match crate::source::read_source(&canon, budget) {
+            Ok(t) => t,
             Err(e) => {
-                return self.error(
-                    Diagnostic::error(
-                        codes::INCLUDE_MISSING,
-                        format!("cannot read included file `{}`: {e}", full.display()),
-                    )
-                    .at(span),
+                let d = Diagnostic::error(
+                    codes::INCLUDE_MISSING,
+                    format!("cannot read included file `{}`: {e}", full.display()),
                 )
+                .at(span);
+                return self.error(match e {
+                    crate::source::ReadError::Io(_) => d,
+                    _ => d.help(e.help()),
+                });
             }
         };
         let fid: FileId = self

@@ -103,6 +103,8 @@ impl SourceFile {
 #[derive(Debug, Clone, Default)]
 pub struct SourceMap {
     files: Vec<SourceFile>,
+    /// Total bytes of text held (kept so the include budget is O(1)).
+    bytes: u64,
 }
 
 impl SourceMap {
@@ -113,6 +115,7 @@ impl SourceMap {
     /// Adds a file's text and returns its id.
     pub fn add(&mut self, name: impl Into<String>, path: Option<PathBuf>, text: String) -> FileId {
         let id = FileId(self.files.len() as u32);
+        self.bytes += text.len() as u64;
         self.files.push(SourceFile::new(name.into(), path, text));
         id
     }
@@ -148,5 +151,146 @@ impl SourceMap {
         let f = self.file(span.file);
         let r = span.range();
         f.text.get(r).unwrap_or("")
+    }
+}
+
+/// The most bytes read from one netlist and all its `.include`s together.
+/// Spans are 32-bit byte offsets, and a deck this large would not fit the
+/// solver's memory anyway.
+pub const MAX_SOURCE_BYTES: u64 = 1 << 30;
+
+/// Why a source file could not be read.
+#[derive(Debug)]
+pub enum ReadError {
+    /// The operating system refused (missing, permissions, …).
+    Io(std::io::Error),
+    /// Not a regular file: a FIFO (reading it would block until a writer
+    /// comes), a device such as `/dev/zero` (endless), a directory, a socket.
+    NotRegular(&'static str),
+    /// Larger than the bytes still allowed.
+    TooLarge { limit: u64 },
+}
+
+impl std::fmt::Display for ReadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ReadError::Io(e) => write!(f, "{e}"),
+            ReadError::NotRegular(kind) => write!(f, "it is {kind}, not a regular file"),
+            ReadError::TooLarge { limit } => write!(
+                f,
+                "it is larger than {} MiB, the most a netlist and its includes may have together",
+                limit >> 20
+            ),
+        }
+    }
+}
+
+impl ReadError {
+    /// A hint for the diagnostic.
+    pub fn help(&self) -> &'static str {
+        match self {
+            ReadError::Io(_) => "check the path and its permissions",
+            ReadError::NotRegular(_) => {
+                "save the netlist to a regular file first (a FIFO or a device is not read, since it may never end)"
+            }
+            ReadError::TooLarge { .. } => "split the circuit, or check that this is the intended file",
+        }
+    }
+}
+
+fn kind_of(t: std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_char_device() {
+            return "a character device";
+        }
+        if t.is_block_device() {
+            return "a block device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    if t.is_dir() {
+        "a directory"
+    } else {
+        "a special file"
+    }
+}
+
+/// Reads a netlist or included file as text (invalid UTF-8 replaced), at
+/// most `budget` bytes. Only regular files are read: the type is checked
+/// before opening (opening a FIFO for reading blocks until a writer
+/// appears) and again on the open handle, and reading stops one byte past
+/// the budget, so `/dev/zero`, a FIFO or a huge file can neither hang nor
+/// exhaust memory.
+pub fn read_source(path: &Path, budget: u64) -> Result<String, ReadError> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path).map_err(ReadError::Io)?;
+    if !meta.is_file() {
+        return Err(ReadError::NotRegular(kind_of(meta.file_type())));
+    }
+    if meta.len() > budget {
+        return Err(ReadError::TooLarge { limit: budget });
+    }
+    let mut opts = std::fs::OpenOptions::new();
+    opts.read(true);
+    #[cfg(target_os = "linux")]
+    {
+        // O_NONBLOCK: should the path have been swapped for a FIFO since the
+        // check above, the open returns at once instead of blocking.
+        use std::os::unix::fs::OpenOptionsExt;
+        opts.custom_flags(0o4000);
+    }
+    let f = opts.open(path).map_err(ReadError::Io)?;
+    let meta = f.metadata().map_err(ReadError::Io)?;
+    if !meta.is_file() {
+        return Err(ReadError::NotRegular(kind_of(meta.file_type())));
+    }
+    let mut bytes = Vec::with_capacity(meta.len().min(budget) as usize);
+    f.take(budget.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(ReadError::Io)?;
+    if bytes.len() as u64 > budget {
+        return Err(ReadError::TooLarge { limit: budget });
+    }
+    Ok(match String::from_utf8(bytes) {
+        Ok(s) => s,
+        Err(e) => String::from_utf8_lossy(e.as_bytes()).into_owned(),
+    })
+}
+
+impl SourceMap {
+    /// Bytes of text loaded so far (all files).
+    pub fn total_bytes(&self) -> u64 {
+        self.bytes
+    }
+}
+
+#[cfg(test)]
+mod read_tests {
+    use super::*;
+
+    #[test]
+    fn devices_and_directories_are_refused_without_reading() {
+        let e = read_source(Path::new("/dev/zero"), MAX_SOURCE_BYTES).unwrap_err();
+        assert!(matches!(e, ReadError::NotRegular("a character device")), "{e}");
+        let e = read_source(Path::new("/"), MAX_SOURCE_BYTES).unwrap_err();
+        assert!(matches!(e, ReadError::NotRegular("a directory")), "{e}");
+    }
+
+    #[test]
+    fn the_budget_is_enforced() {
+        let dir = std::env::temp_dir().join(format!("sncircuit-read-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("ten.cir");
+        std::fs::write(&p, b"0123456789").unwrap();
+        assert_eq!(read_source(&p, 10).unwrap(), "0123456789");
+        assert!(matches!(read_source(&p, 9), Err(ReadError::TooLarge { limit: 9 })));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -104,14 +104,82 @@ pub enum TranError {
     System(#[from] SystemError),
     #[error("{0}")]
     Linear(#[from] LinError),
-    #[error("timestep too small at t = {time:e} (h = {step:e}): the Newton iteration does not converge there{detail}")]
+    /// The step fell below the minimum step (`.options delmin`).
+    #[error("timestep too small at t = {time:.6e} (h = {step:.3e}): the Newton iteration does not converge there{detail}")]
     StepTooSmall {
         time: f64,
         step: f64,
         detail: String,
+        /// The output rows computed before the failure.
+        partial: Box<Partial>,
+    },
+    /// The run used, or at its recent rate would need, more than
+    /// `.options maxsteps` time steps.
+    #[error("{reason} at t = {time:.6e} (h = {step:.3e}; {steps} steps attempted, limit maxsteps = {limit}){detail}")]
+    StepLimit {
+        time: f64,
+        step: f64,
+        steps: u64,
+        limit: u64,
+        reason: String,
+        detail: String,
+        /// The output rows computed before the stop.
+        partial: Box<Partial>,
     },
     #[error("the transient needs at least one node")]
     Empty,
+}
+
+/// Output rows computed before a transient failed (the times and recorded
+/// potentials, as in [`TranResult`]).
+#[derive(Debug, Clone, Default)]
+pub struct Partial {
+    pub times: Vec<f64>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+/// The steps a transient may take when `.options maxsteps` is not given:
+/// max(10⁶, 10·tstop/tmax) (a run at the largest step needs tstop/tmax).
+pub fn default_max_steps(tstop: f64, tmax: f64) -> u64 {
+    let need = 10.0 * tstop / tmax;
+    if need.is_finite() {
+        need.clamp(1e6, 1e15) as u64
+    } else {
+        1_000_000_000_000_000
+    }
+}
+
+/// Names what stopped the Newton iteration of a rejected step: an edge
+/// whose current is not finite, else the edge with the largest
+/// current/tension mismatch, and the node with the largest KCL residual
+/// with the steepest edge there (largest |dψ/dv|).
+fn blame(c: &Circuit, sys: &System, r: &crate::newton::Report, w: &Work) -> String {
+    if let Some((k, v)) = r.nonfinite_edge {
+        return format!("; edge `{}` is not finite at tension {v:.6e} V", c.edges[k].name);
+    }
+    let mut s = String::new();
+    if let Some(k) = r.worst_edge {
+        s += &format!("; worst edge `{}`", c.edges[k].name);
+    }
+    if let Some(v) = r.worst_var {
+        if let Some(n) = (0..sys.nnodes).find(|&n| sys.node_var[n] == Some(v as u32)) {
+            s += &format!("; worst node `{}`", c.nodes[n].name);
+        }
+        let at_v = |k: &usize| {
+            let (a, b) = sys.edge_vars(*k);
+            a == Some(v) || b == Some(v)
+        };
+        let steepest = (0..sys.nedges().min(w.g.len()))
+            .filter(at_v)
+            .max_by(|&a, &b| w.g[a].abs().total_cmp(&w.g[b].abs()));
+        if let (Some(k), None) = (steepest, r.worst_edge) {
+            s += &format!(
+                " (steepest edge there: `{}`, slope {:.3e} S)",
+                c.edges[k].name, w.g[k]
+            );
+        }
+    }
+    s + &format!("; KCL residual {:.2e} A", r.residual_abs)
 }
 
 /// Runs a transient.
@@ -145,7 +213,23 @@ pub fn transient(
         .unwrap_or_else(|| spec.tstep.min((spec.tstop - spec.tstart) / 50.0))
         .min(span)
         .max(1e-300);
-    let hmin = 1e-14 * span.max(1e-300);
+    // SPICE's minimum step, delmin = 1e-11·tmax (ngspice), kept above the
+    // resolution of t near tstop (a step below it would not advance t).
+    let hmin = if o.delmin > 0.0 {
+        o.delmin
+    } else {
+        1e-11 * tmax
+    }
+    .max(8.0 * f64::EPSILON * span.max(1e-300));
+    let max_steps = if o.maxsteps > 0 {
+        o.maxsteps
+    } else {
+        default_max_steps(span, tmax)
+    };
+    // t at every 1000th attempted step, for the rate test below.
+    let mut checkpoints: Vec<f64> = vec![0.0];
+    // What made the last step be rejected (reported with a step limit).
+    let mut cause = String::new();
     let cap: Vec<f64> = sys.cap.clone();
     let opts = HybridOpts {
         max_iter: tol.itl.max(4),
@@ -225,6 +309,50 @@ pub fn transient(
     let mut bdf1_left = 0usize;
     let mut q_prev = 0.0f64;
     while t < spec.tstop * (1.0 - 1e-12) {
+        // Step limit: every run ends. Stop when maxsteps steps have been
+        // attempted, or, checked every 1000 steps, when the rate over the
+        // last half of the run (at least 1000 steps) projects more than
+        // maxsteps in all: a step that keeps failing and regrowing crawls at
+        // a tiny h without ever falling below delmin.
+        let attempts = (stats.accepted + stats.rejected) as u64;
+        if attempts > 0 && attempts % 1000 == 0 && checkpoints.len() as u64 == attempts / 1000 {
+            checkpoints.push(t);
+            let m = checkpoints.len() - 1;
+            let (a0, t0) = ((m / 2) as u64 * 1000, checkpoints[m / 2]);
+            let projected = attempts as f64
+                + (spec.tstop - t) * (attempts - a0) as f64 / (t - t0).max(0.0);
+            if !(projected <= max_steps as f64) {
+                let reason = if t > t0 {
+                    format!(
+                        "the transient is crawling: at the rate of its last {} steps ({:.3e} s per step) it would need about {:.2e} steps to reach tstop = {}",
+                        attempts - a0,
+                        (t - t0) / (attempts - a0) as f64,
+                        projected,
+                        sncircuit_model::family::num(spec.tstop)
+                    )
+                } else {
+                    format!(
+                        "the transient is stuck: its last {} steps did not advance the time",
+                        attempts - a0
+                    )
+                };
+                return Err(step_limit(
+                    reason, t, h, attempts, max_steps, &cause, &times, &rows,
+                ));
+            }
+        }
+        if attempts >= max_steps {
+            return Err(step_limit(
+                "the transient reached its step limit".into(),
+                t,
+                h,
+                attempts,
+                max_steps,
+                &cause,
+                &times,
+                &rows,
+            ));
+        }
         if t + h > spec.tstop {
             h = spec.tstop - t;
         }
@@ -298,18 +426,13 @@ pub fn transient(
             }
             fails_in_row += 1;
             h *= 0.125;
+            cause = format!("; the last rejected step failed in Newton{}", blame(c, &sys, &r, &w));
             if h < hmin || fails_in_row > 40 {
-                let detail = match r.nonfinite_edge {
-                    Some((k, v)) => format!(
-                        "; edge `{}` is not finite at tension {v:e}",
-                        c.edges[k].name
-                    ),
-                    None => format!("; KCL residual {:.2e} A", r.residual_abs),
-                };
                 return Err(TranError::StepTooSmall {
                     time: t,
                     step: h,
-                    detail,
+                    detail: blame(c, &sys, &r, &w),
+                    partial: Box::new(Partial { times, rows }),
                 });
             }
             continue;
@@ -366,11 +489,14 @@ pub fn transient(
             }
             let fac = (0.9 * q.powf(-1.0 / (order as f64 + 1.0))).clamp(0.1, 0.9);
             h *= fac;
+            let at = node_of_var(c, &sys, qk);
+            cause = format!("; the last rejected step failed the truncation-error test at {at}");
             if h < hmin {
                 return Err(TranError::StepTooSmall {
                     time: t,
                     step: h,
-                    detail: "; the truncation error cannot be met".into(),
+                    detail: format!("; the truncation error cannot be met at {at}"),
+                    partial: Box::new(Partial { times, rows }),
                 });
             }
             continue;
@@ -519,6 +645,39 @@ pub fn transient(
         stats,
         charge_initial,
     })
+}
+
+/// `node `NAME``, the first node of unknown `v` (or `unknown v`).
+fn node_of_var(c: &Circuit, sys: &System, v: usize) -> String {
+    match (0..sys.nnodes).find(|&n| sys.node_var[n] == Some(v as u32)) {
+        Some(n) => format!("node `{}`", c.nodes[n].name),
+        None => format!("unknown {v}"),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn step_limit(
+    reason: String,
+    time: f64,
+    step: f64,
+    steps: u64,
+    limit: u64,
+    cause: &str,
+    times: &[f64],
+    rows: &[Vec<f64>],
+) -> TranError {
+    TranError::StepLimit {
+        time,
+        step,
+        steps,
+        limit,
+        reason,
+        detail: cause.to_string(),
+        partial: Box::new(Partial {
+            times: times.to_vec(),
+            rows: rows.to_vec(),
+        }),
+    }
 }
 
 /// The network's Lyapunov function at potentials y.
