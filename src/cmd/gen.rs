@@ -63,6 +63,15 @@ pub fn run(what: GenWhat, output: Option<&Path>) -> CmdResult {
                 )));
             }
             let s = spec(&common)?;
+            let mem = gen::random_memory(nodes, avg_degree);
+            if mem > gen::RANDOM_MEMORY_LIMIT {
+                return Err(Failure::Usage(format!(
+                    "error: --nodes {nodes} --avg-degree {avg_degree} asks for {} edges, which need about {:.1} GiB of memory to draw (limit {} GiB)\n  = help: lower --avg-degree or --nodes\n",
+                    gen::random_edge_count(nodes, avg_degree),
+                    mem as f64 / (1u64 << 30) as f64,
+                    gen::RANDOM_MEMORY_LIMIT >> 30
+                )));
+            }
             return write_streamed(output, |w| gen::random(nodes, avg_degree, &s, w));
         }
         GenWhat::Grid { rows, cols, common } => {

@@ -306,9 +306,45 @@ fn dedup(f: &[GenFamily]) -> Vec<GenFamily> {
     out
 }
 
+/// The number of edges `random` writes for `nodes` and `avg_degree`:
+/// N·D/2 rounded, at least N − 1 (a spanning tree), at most N(N − 1)/2.
+pub fn random_edge_count(nodes: usize, avg_degree: f64) -> usize {
+    let n = nodes.max(1);
+    let target = (n as f64 * avg_degree / 2.0).round();
+    let max_edges = n as f64 * (n as f64 - 1.0) / 2.0;
+    (target.min(max_edges) as usize).max(n - 1)
+}
+
+/// Bytes `random` holds while it writes a graph: the parent of every node
+/// (4 bytes each) and a hash set of the extra, non-tree edges (a swiss-table
+/// of u64 keys, 9 bytes per bucket, buckets a power of two ≥ 8/7 of the
+/// entries). The text itself is streamed.
+pub fn random_memory(nodes: usize, avg_degree: f64) -> u64 {
+    let n = nodes.max(1) as u64;
+    let extra = random_edge_count(nodes, avg_degree) as u64 - (n - 1);
+    let buckets = if extra == 0 {
+        0
+    } else {
+        (extra * 8 / 7 + 1).next_power_of_two().max(4)
+    };
+    4 * n + 9 * buckets
+}
+
+/// The most memory [`random`] may use ([`random_memory`]); larger requests
+/// are refused before anything is allocated.
+pub const RANDOM_MEMORY_LIMIT: u64 = 2 << 30;
+
 /// A connected random graph: a uniform random recursive tree (node i joins a
 /// uniformly chosen earlier node) plus uniformly random extra edges until the
 /// average degree is `avg_degree`. Nodes are `n1..nN`.
+///
+/// Written in two passes over the same random stream, so that memory is
+/// [`random_memory`] (the parents and the set of extra edges), not the edge
+/// list: the first pass draws the tree and the extra edges and keeps the set
+/// of accepted extras; the second replays the extra draws from a copy of
+/// the generator and writes each one the first time it appears (removing it
+/// from the set). The bytes are those of the one-pass version that stored
+/// every edge: structural draws first, then the edge parameters.
 pub fn random<W: Write + ?Sized>(
     nodes: usize,
     avg_degree: f64,
@@ -316,12 +352,43 @@ pub fn random<W: Write + ?Sized>(
     out: &mut W,
 ) -> io::Result<()> {
     let n = nodes.max(1);
-    let m_target = ((n as f64 * avg_degree / 2.0).round() as usize).max(n - 1);
-    let max_edges = n * (n - 1) / 2;
-    let m_target = m_target.min(max_edges);
+    let m_target = random_edge_count(n, avg_degree);
+    let mem = random_memory(n, avg_degree);
+    if mem > RANDOM_MEMORY_LIMIT {
+        return Err(io::Error::new(
+            io::ErrorKind::OutOfMemory,
+            format!(
+                "a random graph with {n} nodes and {m_target} edges needs about {:.1} GiB of memory (limit {} GiB)",
+                mem as f64 / (1u64 << 30) as f64,
+                RANDOM_MEMORY_LIMIT >> 30
+            ),
+        ));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    // Pass 1: the tree (parent[i] < i) and the set of extra edges.
+    let mut parent: Vec<u32> = Vec::with_capacity(n);
+    parent.push(0);
+    for i in 1..n {
+        parent.push(rng.random_range(0..i) as u32);
+    }
+    let extra = m_target - (n - 1);
+    let replay = rng.clone();
+    let key = |a: u32, b: u32| ((a as u64) << 32) | b as u64;
+    let mut extras: HashSet<u64> = HashSet::with_capacity(extra);
+    while extras.len() < extra {
+        let a = rng.random_range(0..n) as u32;
+        let b = rng.random_range(0..n) as u32;
+        if a == b {
+            continue;
+        }
+        let (lo, hi) = (a.min(b), a.max(b));
+        if parent[hi as usize] != lo {
+            extras.insert(key(lo, hi));
+        }
+    }
     let mut w = Writer {
         out,
-        rng: ChaCha8Rng::seed_from_u64(spec.seed),
+        rng,
         spec,
         line: String::with_capacity(80),
         k: 0,
@@ -330,27 +397,22 @@ pub fn random<W: Write + ?Sized>(
         "random graph: {n} nodes, average degree {avg_degree}, seed {}",
         spec.seed
     ))?;
-    let mut seen: HashSet<(u32, u32)> = HashSet::with_capacity(m_target * 2);
-    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(m_target);
     for i in 1..n {
-        let j = w.rng.random_range(0..i);
-        let key = (j as u32, i as u32);
-        seen.insert(key);
-        edges.push(key);
+        w.edge(&format!("n{}", parent[i] + 1), &format!("n{}", i + 1))?;
     }
-    while edges.len() < m_target {
-        let a = w.rng.random_range(0..n) as u32;
-        let b = w.rng.random_range(0..n) as u32;
+    drop(parent);
+    // Pass 2: the extra draws again, in order.
+    let mut rng = replay;
+    while !extras.is_empty() {
+        let a = rng.random_range(0..n) as u32;
+        let b = rng.random_range(0..n) as u32;
         if a == b {
             continue;
         }
-        let key = (a.min(b), a.max(b));
-        if seen.insert(key) {
-            edges.push(key);
+        let (lo, hi) = (a.min(b), a.max(b));
+        if extras.remove(&key(lo, hi)) {
+            w.edge(&format!("n{}", lo + 1), &format!("n{}", hi + 1))?;
         }
-    }
-    for (a, b) in edges {
-        w.edge(&format!("n{}", a + 1), &format!("n{}", b + 1))?;
     }
     w.trailer(&|i| format!("n{}", i + 1), n)
 }
