@@ -27,7 +27,7 @@ fn spec(c: &GenCommon) -> Result<GenSpec, Failure> {
     if !(0.0..=1.0).contains(&c.negative_fraction) {
         return Err(Failure::Usage(format!(
             "error: --negative-fraction {} is not in [0, 1]",
-            c.negative_fraction
+            sncircuit_model::family::num(c.negative_fraction)
         )));
     }
     Ok(GenSpec {
@@ -59,7 +59,8 @@ pub fn run(what: GenWhat, output: Option<&Path>) -> CmdResult {
             }
             if !(0.0..=1000.0).contains(&avg_degree) {
                 return Err(Failure::Usage(format!(
-                    "error: --avg-degree {avg_degree} must be in [0, 1000]"
+                    "error: --avg-degree {} must be in [0, 1000]",
+                    sncircuit_model::family::num(avg_degree)
                 )));
             }
             let s = spec(&common)?;

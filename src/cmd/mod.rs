@@ -13,7 +13,7 @@ use sncircuit_model::Options;
 /// Applies command-line tolerance overrides to the circuit's options.
 pub fn apply_tolerances(o: &mut Options, t: &Tolerances) -> Result<(), crate::out::Failure> {
     let bad = |n: &str, v: f64| {
-        crate::out::Failure::Usage(format!("error: --{n} {v} is out of range\n  = help: tolerances are positive numbers, e.g. --reltol 1e-6"))
+        crate::out::Failure::Usage(format!("error: --{n} {} is out of range\n  = help: tolerances are positive numbers, e.g. --reltol 1e-6", sncircuit_model::family::num(v)))
     };
     if let Some(v) = t.reltol {
         if !(v > 0.0 && v < 1.0) {

@@ -89,13 +89,15 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     })?;
     if !(tstop > 0.0 && tstop.is_finite()) {
         return Err(Failure::Usage(format!(
-            "error: --tstop {tstop} must be a positive number\n"
+            "error: --tstop {} must be a positive number\n",
+            num(tstop)
         )));
     }
     let tstep = a.tstep.or(card.map(|x| x.0)).unwrap_or(tstop / 100.0);
     if !(tstep > 0.0 && tstep.is_finite()) || tstop / tstep > 1e8 {
         return Err(Failure::Usage(format!(
-            "error: --tstep {tstep} must be positive and give at most 10^8 points\n"
+            "error: --tstep {} must be positive and give at most 10^8 points\n",
+            num(tstep)
         )));
     }
     let tstart = card.map(|x| x.2).unwrap_or(0.0).min(tstop);
@@ -103,7 +105,8 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     if let Some(s) = a.steady {
         if !(s > 0.0) {
             return Err(Failure::Usage(format!(
-                "error: --steady {s} must be positive\n"
+                "error: --steady {} must be positive\n",
+                num(s)
             )));
         }
     }

@@ -30,6 +30,8 @@ pub mod codes {
     pub const MISSING_PARAMETER: &str = "E0224";
     pub const TABLE_FILE: &str = "E0226";
     pub const NO_NODES: &str = "E0227";
+    pub const TOO_MANY_ERRORS: &str = "E0228";
+    pub const TOO_MANY_WARNINGS: &str = "W0207";
     pub const PSI0: &str = "W0201";
     pub const NO_EDGE: &str = "W0202";
     pub const UNKNOWN_OPTION: &str = "W0203";
@@ -71,9 +73,60 @@ pub fn elaborate(parsed: &Parsed) -> Elaborated {
     let ok = !e.diags.iter().any(|d| d.is_error());
     // A follow-on error only repeats an earlier one.
     e.diags.retain(|d| d.code != codes::FOLLOW_ON);
+    limit_diagnostics(&mut e.diags, parsed.diagnostics.len());
     Elaborated {
         circuit: ok.then_some(e.circuit),
         diagnostics: e.diags,
+    }
+}
+
+/// The most errors elaboration reports (the parser has its own limit,
+/// `MAX_ERRORS`, E0199) and the most warnings reported in all; the rest are
+/// counted in one closing E0228 / W0207.
+pub const MAX_ELAB_ERRORS: usize = 50;
+pub const MAX_WARNINGS: usize = 50;
+
+/// Keeps the first [`MAX_ELAB_ERRORS`] elaboration errors (those after the
+/// parser's `parsed` diagnostics) and the first [`MAX_WARNINGS`] warnings,
+/// in order, and says how many were left out. Linear in the diagnostics.
+fn limit_diagnostics(diags: &mut Vec<Diagnostic>, parsed: usize) {
+    let (mut errors, mut warnings) = (0usize, 0usize);
+    let (mut cut_e, mut cut_w) = (0usize, 0usize);
+    let mut k = 0usize;
+    diags.retain(|d| {
+        let from_parser = k < parsed;
+        k += 1;
+        if !d.is_error() {
+            warnings += 1;
+            if warnings > MAX_WARNINGS {
+                cut_w += 1;
+                return false;
+            }
+        } else if !from_parser {
+            errors += 1;
+            if errors > MAX_ELAB_ERRORS {
+                cut_e += 1;
+                return false;
+            }
+        }
+        true
+    });
+    if cut_e > 0 {
+        diags.push(
+            Diagnostic::error(
+                codes::TOO_MANY_ERRORS,
+                format!(
+                    "too many errors: {cut_e} more elaboration error(s) after the first {MAX_ELAB_ERRORS} are not shown"
+                ),
+            )
+            .help("fix the errors above and run again"),
+        );
+    }
+    if cut_w > 0 {
+        diags.push(Diagnostic::warning(
+            codes::TOO_MANY_WARNINGS,
+            format!("{cut_w} more warning(s) after the first {MAX_WARNINGS} are not shown"),
+        ));
     }
 }
 
@@ -98,7 +151,7 @@ fn finite(v: f64, span: Span, what: &str) -> Result<f64, Diagnostic> {
     } else {
         Err(Diagnostic::error(
             codes::NOT_FINITE,
-            format!("{what} is not a finite number ({v})"),
+            format!("{what} is not a finite number ({})", crate::family::num(v)),
         )
         .at(span)
         .label("evaluates to a NaN or infinity")
@@ -661,7 +714,7 @@ impl<'a> Elab<'a> {
                         format!("capacitor `{}` has a negative capacitance", el.name.text),
                     )
                     .at(v.span)
-                    .label(format!("{c} F"))
+                    .label(format!("{} F", crate::family::num(c)))
                     .help("capacitances must be ≥ 0"));
                 }
                 if c == 0.0 {
@@ -1001,15 +1054,22 @@ impl<'a> Elab<'a> {
             return Err(
                 Diagnostic::error(codes::BAD_TRAN, "`.tran` tstep must be positive")
                     .at(t.tstep.span)
-                    .label(format!("tstep = {tstep}"))
+                    .label(format!("tstep = {}", crate::family::num(tstep)))
                     .help("write .tran 0.01 10"),
             );
         }
         if !(tstop > 0.0) || tstart >= tstop || tstart < 0.0 {
             // Point at tstart when it is the value out of place.
             let (span, label) = match &t.tstart {
-                Some(e) if tstop > 0.0 => (e.span, format!("tstart = {tstart}, tstop = {tstop}")),
-                _ => (t.tstop.span, format!("tstop = {tstop}")),
+                Some(e) if tstop > 0.0 => (
+                    e.span,
+                    format!(
+                        "tstart = {}, tstop = {}",
+                        crate::family::num(tstart),
+                        crate::family::num(tstop)
+                    ),
+                ),
+                _ => (t.tstop.span, format!("tstop = {}", crate::family::num(tstop))),
             };
             return Err(
                 Diagnostic::error(codes::BAD_TRAN, "`.tran` needs 0 ≤ tstart < tstop")

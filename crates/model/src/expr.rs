@@ -975,7 +975,11 @@ impl<'a> Compiler<'a> {
                         "pwl x values must increase strictly",
                     )
                     .at(e.span)
-                    .label(format!("{} is followed by {}", w[0].0, w[1].0))
+                    .label(format!(
+                        "{} is followed by {}",
+                        crate::family::num(w[0].0),
+                        crate::family::num(w[1].0)
+                    ))
                     .help("sort the points by their x value"));
                 }
             }

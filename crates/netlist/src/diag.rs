@@ -1,8 +1,89 @@
 //! Diagnostics: a located message with a label, notes and a help line,
 //! rendered rustc-style (via `ariadne`) against the deck's [`SourceMap`].
 
-use crate::source::{SourceMap, Span};
+use crate::source::{SourceFile, SourceMap, Span};
 use std::fmt;
+
+/// The most characters of a message, label, note or help kept (longer text,
+/// such as a 100 MB token echoed in a message, is cut with a count).
+pub const MAX_TEXT_CHARS: usize = 400;
+/// The most characters of a source line shown under a diagnostic: a window
+/// around the span, marked with `…` where cut.
+pub const MAX_LINE_CHARS: usize = 160;
+/// The most source lines a multi-line span shows.
+pub const MAX_SPAN_LINES: usize = 6;
+
+/// `s` cut to [`MAX_TEXT_CHARS`] characters, with how much was left out.
+pub fn clip(s: String) -> String {
+    match s.char_indices().nth(MAX_TEXT_CHARS) {
+        None => s,
+        Some((cut, _)) => {
+            let rest = s[cut..].chars().count();
+            format!("{}… ({rest} more characters)", &s[..cut])
+        }
+    }
+}
+
+/// The largest char boundary ≤ `i` (`i` clamped to the text).
+fn floor_boundary(t: &str, i: usize) -> usize {
+    let mut i = i.min(t.len());
+    while !t.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
+}
+
+/// A small source for ariadne: the lines a span covers (at most
+/// [`MAX_SPAN_LINES`]), each cut to a window of [`MAX_LINE_CHARS`]
+/// characters around the span, and the span's range inside it. Rendering
+/// costs O(window), not O(file): a deck with 30 000 diagnostics, or one
+/// 100 MB line, renders in linear time and bounded output.
+fn excerpt(file: &SourceFile, range: std::ops::Range<usize>) -> (String, usize, std::ops::Range<usize>) {
+    let (l0, _) = file.line_col(range.start);
+    let (l1, _) = file.line_col(range.end);
+    let l1 = l1.min(l0 + MAX_SPAN_LINES - 1).min(file.line_count());
+    let mut text = String::new();
+    let (mut lo, mut hi) = (0usize, 0usize);
+    for l in l0..=l1 {
+        let lr = file.line_range(l);
+        let line = &file.text[lr.clone()];
+        // The part of this line the span covers, in line offsets.
+        let a = range.start.clamp(lr.start, lr.end) - lr.start;
+        let b = range.end.clamp(lr.start, lr.end) - lr.start;
+        // A window of at most MAX_LINE_CHARS characters starting up to 40
+        // bytes before the span.
+        let (ws, we) = if line.len() <= MAX_LINE_CHARS {
+            (0, line.len())
+        } else {
+            let ws = floor_boundary(line, a.saturating_sub(40));
+            let mut we = ws;
+            for (n, (i, c)) in line[ws..].char_indices().enumerate() {
+                if n == MAX_LINE_CHARS {
+                    break;
+                }
+                we = ws + i + c.len_utf8();
+            }
+            (ws, we)
+        };
+        let base = text.len();
+        let lead = if ws > 0 { "…" } else { "" };
+        text.push_str(lead);
+        text.push_str(&line[ws..we]);
+        if we < line.len() {
+            text.push('…');
+        }
+        let into = |x: usize| base + lead.len() + x.clamp(ws, we) - ws;
+        if l == l0 {
+            lo = into(a);
+        }
+        hi = into(b);
+        if l == l1 && range.end > lr.end && l1 > l0 {
+            hi = text.len();
+        }
+        text.push('\n');
+    }
+    (text, l0 - 1, lo..hi.max(lo))
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -33,7 +114,7 @@ impl Diagnostic {
         Diagnostic {
             severity: Severity::Error,
             code,
-            message: message.into(),
+            message: clip(message.into()),
             span: None,
             label: None,
             notes: Vec::new(),
@@ -55,17 +136,17 @@ impl Diagnostic {
     }
 
     pub fn label(mut self, label: impl Into<String>) -> Diagnostic {
-        self.label = Some(label.into());
+        self.label = Some(clip(label.into()));
         self
     }
 
     pub fn note(mut self, note: impl Into<String>) -> Diagnostic {
-        self.notes.push(note.into());
+        self.notes.push(clip(note.into()));
         self
     }
 
     pub fn help(mut self, help: impl Into<String>) -> Diagnostic {
-        self.help = Some(help.into());
+        self.help = Some(clip(help.into()));
         self
     }
 
@@ -100,10 +181,17 @@ impl Diagnostic {
             return s;
         };
         let file = map.file(span.file);
-        let name = file.name.clone();
+        let name = clip(file.name.clone());
         let mut range = span.range();
-        range.start = range.start.min(file.text.len());
-        range.end = range.end.clamp(range.start, file.text.len());
+        range.start = floor_boundary(&file.text, range.start);
+        range.end = floor_boundary(&file.text, range.end.max(range.start));
+        let (excerpt, line_offset, range) = excerpt(file, range);
+        // ariadne 0.6 ignores `with_display_line_offset` in the margin, so
+        // the excerpt is preceded by empty lines: O(lines before), not
+        // O(bytes before), per diagnostic.
+        let pad = "\n".repeat(line_offset);
+        let snippet = pad + &excerpt;
+        let range = range.start + line_offset..range.end + line_offset;
         let config = Config::default()
             .with_color(color)
             .with_char_set(CharSet::Unicode)
@@ -115,8 +203,7 @@ impl Diagnostic {
             .with_config(config);
         // ariadne draws no underline for a label without a message (only
         // colour), so a plain-text rendering would show no caret at all.
-        let label =
-            Label::new((name.clone(), range)).with_message(self.label.as_deref().unwrap_or("here"));
+        let label = Label::new((name.clone(), range.clone())).with_message(self.label.as_deref().unwrap_or("here"));
         b = b.with_label(label);
         for n in &self.notes {
             b = b.with_note(n);
@@ -125,9 +212,8 @@ impl Diagnostic {
             b = b.with_help(h);
         }
         let mut out = Vec::new();
-        let mut srcs: Vec<(String, String)> = vec![(name, file.text.clone())];
-        // ariadne needs every file it may reference; we only reference one.
-        srcs.truncate(1);
+        let snippet_text = snippet.clone();
+        let src = (name.clone(), ariadne::Source::from(snippet));
         let head = format!(
             "{}: {}[{}]: {}\n",
             map.location(span),
@@ -135,15 +221,29 @@ impl Diagnostic {
             self.code,
             self.message
         );
-        if b.finish().write(ariadne::sources(srcs), &mut out).is_err() {
+        if b.finish().write(src, &mut out).is_err() {
             return head;
         }
         let body = String::from_utf8_lossy(&out).into_owned();
         // ariadne repeats the message on its first line; keep our located head instead.
-        let body = match body.split_once('\n') {
+        let mut body = match body.split_once('\n') {
             Some((_, rest)) => rest.to_string(),
             None => body,
         };
+        // ariadne's `╭─[ file:line:col ]` counts the column in the excerpt;
+        // where the line was cut in front, put the true location back.
+        let first = &snippet_text[..range.start];
+        let first = &first[first.rfind('\n').map_or(0, |i| i + 1)..];
+        let shown = format!(
+            "{}:{}:{}",
+            name,
+            snippet_text[..range.start].matches('\n').count() + 1,
+            first.chars().count() + 1
+        );
+        let true_loc = map.location(span);
+        if shown != true_loc {
+            body = body.replacen(&shown, &true_loc, 1);
+        }
         format!("{head}{body}")
     }
 }

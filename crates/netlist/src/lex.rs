@@ -398,13 +398,16 @@ pub fn number_prefix(s: &str) -> Option<(f64, &str)> {
     }
     let mantissa: f64 = s[..i].parse().ok()?;
     let rest = &s[i..];
-    let lower = rest.to_ascii_lowercase();
-    let (scale, used) = if lower.starts_with("meg") {
+    // Only the first three bytes decide the suffix (lower-casing the whole
+    // rest of the card made a `.param` card with 10⁵ continuations
+    // quadratic).
+    let lower: Vec<u8> = rest.bytes().take(3).map(|c| c.to_ascii_lowercase()).collect();
+    let (scale, used) = if lower.starts_with(b"meg") {
         (1e6, 3)
-    } else if lower.starts_with("mil") {
+    } else if lower.starts_with(b"mil") {
         (25.4e-6, 3)
     } else {
-        match lower.as_bytes().first() {
+        match lower.first() {
             Some(b't') => (1e12, 1),
             Some(b'g') => (1e9, 1),
             Some(b'k') => (1e3, 1),

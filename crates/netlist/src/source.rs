@@ -87,6 +87,23 @@ impl SourceFile {
         (line + 1, col)
     }
 
+    /// Number of lines.
+    pub fn line_count(&self) -> usize {
+        self.line_starts.len()
+    }
+
+    /// Byte range of 1-based line `line` without its line terminator.
+    pub fn line_range(&self, line: usize) -> std::ops::Range<usize> {
+        let start = self.line_starts[line - 1];
+        let end = self
+            .line_starts
+            .get(line)
+            .copied()
+            .unwrap_or(self.text.len());
+        let t = self.text[start..end].trim_end_matches(['\n', '\r']);
+        start..start + t.len()
+    }
+
     /// The text of 1-based line `line` without its line terminator.
     pub fn line_text(&self, line: usize) -> &str {
         let start = self.line_starts[line - 1];

@@ -239,7 +239,7 @@ fn natural(
                         let f = dc.failure(
                             &rep,
                             vec![],
-                            &format!("sweep point {target} did not converge"),
+                            &format!("sweep point {} did not converge", num(target)),
                         );
                         return Err(DcError::NoConvergence(Box::new(f)));
                     }

@@ -16,7 +16,7 @@ const SINC_MIN: f64 = -0.217_233_628_211_221_7;
 impl Josephson {
     pub fn new(ic: f64, phi: f64) -> Result<Josephson, String> {
         if !(phi > 0.0 && phi.is_finite()) {
-            return Err(format!("phi must be positive (got {phi})"));
+            return Err(format!("phi must be positive (got {})", super::num(phi)));
         }
         let g = ic / phi;
         let traits = EdgeTraits {

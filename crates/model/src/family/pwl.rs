@@ -28,9 +28,9 @@ impl Pwl {
                 return Err(format!(
                     "tensions must increase strictly: point {} ({}) is not above point {} ({})",
                     k + 2,
-                    w[1].0,
+                    super::num(w[1].0),
                     k + 1,
-                    w[0].0
+                    super::num(w[0].0)
                 ));
             }
         }

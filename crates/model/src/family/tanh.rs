@@ -13,7 +13,7 @@ pub struct Tanh {
 impl Tanh {
     pub fn new(is: f64, vs: f64) -> Result<Tanh, String> {
         if !(vs > 0.0 && vs.is_finite()) {
-            return Err(format!("vs must be positive (got {vs})"));
+            return Err(format!("vs must be positive (got {})", super::num(vs)));
         }
         let s = if is > 0.0 {
             1

@@ -34,7 +34,7 @@ impl Tunnel {
     pub fn new(ip: f64, vp: f64, is: f64, vt: f64) -> Result<Tunnel, String> {
         for (n, x) in [("ip", ip), ("vp", vp), ("is", is), ("vt", vt)] {
             if !(x > 0.0 && x.is_finite()) {
-                return Err(format!("{n} must be positive (got {x})"));
+                return Err(format!("{n} must be positive (got {})", super::num(x)));
             }
         }
         let mut t = Tunnel {
