@@ -712,3 +712,86 @@ pub(crate) fn interpolate(pts: &[(f64, &[f64])], t: f64, out: &mut [f64]) {
         }
     }
 }
+
+#[cfg(test)]
+mod step_control_tests {
+    use super::*;
+
+    fn circuit(text: &str) -> Circuit {
+        let p = sncircuit_netlist::parse_str("test.cir", text, None);
+        let e = sncircuit_model::elaborate(&p);
+        assert!(!e.has_errors(), "{:?}", e.diagnostics);
+        e.circuit.unwrap()
+    }
+
+    fn spec(c: &Circuit, tstop: f64, y0: Vec<f64>) -> TranSpec {
+        TranSpec {
+            tstart: 0.0,
+            tstop,
+            tstep: tstop / 100.0,
+            tmax: None,
+            initial: y0,
+            record: (0..c.nodes.len()).collect(),
+            every_step: true,
+            steady: None,
+        }
+    }
+
+    /// `.options maxsteps=20` on a 1 Ω / 1 F discharge that needs ≥ 50
+    /// steps (tmax = tstop/50): the run stops after exactly 20 attempts, and
+    /// the partial rows it returns follow the closed form e^(−t) within 2e-2
+    /// (the error allowed per step is trtol·(reltol·|y| + vntol) ≈ 7e-3).
+    #[test]
+    fn maxsteps_stops_with_the_rows_so_far() {
+        let c = circuit("rc\nR1 a 0 1\n.options maxsteps=20\n.end\n");
+        let e = transient(&c, &spec(&c, 10.0, vec![1.0]), Default::default()).unwrap_err();
+        let TranError::StepLimit {
+            steps,
+            limit,
+            partial,
+            time,
+            ..
+        } = e
+        else {
+            panic!("expected a step limit, got {e}");
+        };
+        assert_eq!((steps, limit), (20, 20));
+        assert!(time > 0.0 && time < 10.0, "{time}");
+        assert!(partial.times.len() >= 2 && partial.times.len() <= 21);
+        assert!(partial.times.windows(2).all(|w| w[0] < w[1]));
+        for (t, row) in partial.times.iter().zip(&partial.rows) {
+            assert!((row[0] - (-t).exp()).abs() < 2e-2, "t = {t}: {} vs {}", row[0], (-t).exp());
+        }
+    }
+
+    /// The issue-15 deck whose Newton keeps failing: the step cycles between
+    /// 2e-9 and 4e-8 and never falls below delmin, so only the rate
+    /// projection ends it (before: it ran for ever). It must stop within the
+    /// first few thousand attempts and name a node and an edge.
+    #[test]
+    fn a_crawling_transient_is_stopped_by_the_rate_projection() {
+        let c = circuit(
+            "hang\n.model c1 chua(ga=1e12 gb=-0.5)\n.model w1 pwl (-1,-2) (0,0) (1,2)\n\
+             R4 a b c1\nR8 a b w1 m=2\nB1 a 0 I={tanh(V(a))+V(a)^3}\nI1 0 a 1m\n.end\n",
+        );
+        // From the DC operating point, as `sncircuit tran` starts.
+        let op = crate::op::operating_point(&c, Default::default()).expect("op");
+        let mut s = spec(&c, 1.0, op.potentials);
+        s.every_step = false;
+        let e = transient(&c, &s, Default::default()).unwrap_err();
+        let msg = e.to_string();
+        let TranError::StepLimit { steps, time, .. } = e else {
+            panic!("expected a step limit, got {msg}");
+        };
+        assert!(steps <= 10_000, "{msg}");
+        assert!(time < 1e-2, "{msg}");
+        assert!(msg.contains("crawling") && msg.contains("edge there: `r4`"), "{msg}");
+    }
+
+    #[test]
+    fn default_step_limit() {
+        assert_eq!(default_max_steps(1.0, 0.02), 1_000_000);
+        assert_eq!(default_max_steps(1.0, 1e-6), 10_000_000);
+        assert_eq!(default_max_steps(1.0, 0.0), 1_000_000_000_000_000);
+    }
+}
