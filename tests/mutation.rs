@@ -65,7 +65,10 @@ impl Rng {
 fn seed_decks() -> Vec<(String, String)> {
     let mut out = Vec::new();
     for p in paper_netlists() {
-        let name = format!("netlists/paper/{}", p.file_name().unwrap().to_string_lossy());
+        let name = format!(
+            "netlists/paper/{}",
+            p.file_name().unwrap().to_string_lossy()
+        );
         out.push((name, std::fs::read_to_string(&p).unwrap()));
     }
     let mut fx: Vec<PathBuf> = std::fs::read_dir(repo().join("tests").join("fixtures"))
@@ -75,13 +78,26 @@ fn seed_decks() -> Vec<(String, String)> {
         .collect();
     fx.sort();
     for p in fx {
-        let name = format!("tests/fixtures/{}", p.file_name().unwrap().to_string_lossy());
+        let name = format!(
+            "tests/fixtures/{}",
+            p.file_name().unwrap().to_string_lossy()
+        );
         out.push((name, std::fs::read_to_string(&p).unwrap()));
     }
-    let families = ["linear", "power", "deadzone", "tanh", "chua", "tunnel", "josephson"];
+    let families = [
+        "linear",
+        "power",
+        "deadzone",
+        "tanh",
+        "chua",
+        "tunnel",
+        "josephson",
+    ];
     for (k, fam) in families.iter().enumerate() {
         for (variant, (nodes, sources, neg, ic)) in
-            [(6, 0, 0.0, true), (9, 2, 0.3, false), (8, 1, 0.5, true)].into_iter().enumerate()
+            [(6, 0, 0.0, true), (9, 2, 0.3, false), (8, 1, 0.5, true)]
+                .into_iter()
+                .enumerate()
         {
             let seed = 100 + 10 * k as u64 + variant as u64;
             let spec = sncircuit_model::gen::GenSpec {
@@ -130,9 +146,10 @@ fn numbers(line: &str) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
     let mut i = 0;
     while i < b.len() {
-        let starts = b[i].is_ascii_digit()
-            || (b[i] == b'.' && i + 1 < b.len() && b[i + 1].is_ascii_digit());
-        let prev_ok = i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_' || b[i - 1] == b'.');
+        let starts =
+            b[i].is_ascii_digit() || (b[i] == b'.' && i + 1 < b.len() && b[i + 1].is_ascii_digit());
+        let prev_ok =
+            i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_' || b[i - 1] == b'.');
         if starts && prev_ok {
             let mut s = i;
             if s > 0 && b[s - 1] == b'-' {
@@ -246,17 +263,29 @@ fn apply(op: &str, lines: &mut Vec<String>, rng: &mut Rng) -> bool {
                         format!("-{old}")
                     }
                 }
-                "number:huge" => rng.pick(&["1e308", "-1e308", "1.7976931348623157e308", "1e30", "1e15"]).to_string(),
-                "number:tiny" => rng.pick(&["1e-308", "5e-324", "1e-300", "2.2e-308", "1e-15"]).to_string(),
-                "number:nan-text" => rng.pick(&["nan", "NaN", "inf", "-inf", "1e999", "-1e999", "infinity"]).to_string(),
-                "number:malformed" => rng.pick(&["1k5", "1..2", "--1", "1e", "+", "", "1e+", "0x10", "1,5"]).to_string(),
+                "number:huge" => rng
+                    .pick(&["1e308", "-1e308", "1.7976931348623157e308", "1e30", "1e15"])
+                    .to_string(),
+                "number:tiny" => rng
+                    .pick(&["1e-308", "5e-324", "1e-300", "2.2e-308", "1e-15"])
+                    .to_string(),
+                "number:nan-text" => rng
+                    .pick(&["nan", "NaN", "inf", "-inf", "1e999", "-1e999", "infinity"])
+                    .to_string(),
+                "number:malformed" => rng
+                    .pick(&["1k5", "1..2", "--1", "1e", "+", "", "1e+", "0x10", "1,5"])
+                    .to_string(),
                 _ => format!("{:e}", x * if rng.below(2) == 0 { 1e6 } else { 1e-6 }),
             };
             lines[k].replace_range(a..b, &new);
             true
         }
         "swap-nodes" | "short-nodes" | "ground-node" => {
-            let els: Vec<usize> = body.iter().copied().filter(|&k| is_element(&lines[k])).collect();
+            let els: Vec<usize> = body
+                .iter()
+                .copied()
+                .filter(|&k| is_element(&lines[k]))
+                .collect();
             if els.is_empty() {
                 return false;
             }
@@ -277,11 +306,26 @@ fn apply(op: &str, lines: &mut Vec<String>, rng: &mut Rng) -> bool {
             true
         }
         "family-swap" => {
-            let fams = ["linear", "power", "deadzone", "tanh", "chua", "tunnel", "josephson", "pwl", "bogus"];
+            let fams = [
+                "linear",
+                "power",
+                "deadzone",
+                "tanh",
+                "chua",
+                "tunnel",
+                "josephson",
+                "pwl",
+                "bogus",
+            ];
             let models: Vec<usize> = body
                 .iter()
                 .copied()
-                .filter(|&k| lines[k].trim_start().to_ascii_lowercase().starts_with(".model"))
+                .filter(|&k| {
+                    lines[k]
+                        .trim_start()
+                        .to_ascii_lowercase()
+                        .starts_with(".model")
+                })
                 .collect();
             if models.is_empty() {
                 return false;
@@ -301,7 +345,11 @@ fn apply(op: &str, lines: &mut Vec<String>, rng: &mut Rng) -> bool {
             true
         }
         "param-delete" => {
-            let cands: Vec<usize> = body.iter().copied().filter(|&k| lines[k].contains('=')).collect();
+            let cands: Vec<usize> = body
+                .iter()
+                .copied()
+                .filter(|&k| lines[k].contains('='))
+                .collect();
             if cands.is_empty() {
                 return false;
             }
@@ -456,7 +504,11 @@ fn check_op(c: &Circuit, json: &serde_json::Value) -> Result<(), String> {
     };
     let edges = json["edges"].as_array().ok_or("no edges array")?;
     if edges.len() != c.edges.len() {
-        return Err(format!("{} edges in the JSON, {} in the deck", edges.len(), c.edges.len()));
+        return Err(format!(
+            "{} edges in the JSON, {} in the deck",
+            edges.len(),
+            c.edges.len()
+        ));
     }
     let nn = c.nodes.len();
     let mut sum = vec![0.0f64; nn];
@@ -504,9 +556,15 @@ fn check_op(c: &Circuit, json: &serde_json::Value) -> Result<(), String> {
         add(s.pos, -s.value);
         add(s.neg, s.value);
     }
-    let vs = json["voltage_sources"].as_array().ok_or("no voltage_sources")?;
+    let vs = json["voltage_sources"]
+        .as_array()
+        .ok_or("no voltage_sources")?;
     if vs.len() != c.vsources.len() {
-        return Err(format!("{} voltage sources in the JSON, {} in the deck", vs.len(), c.vsources.len()));
+        return Err(format!(
+            "{} voltage sources in the JSON, {} in the deck",
+            vs.len(),
+            c.vsources.len()
+        ));
     }
     for (s, j) in c.vsources.iter().zip(vs) {
         let i = num(&j[1], &format!("current of {}", s.name))?;
@@ -552,7 +610,9 @@ fn non_finite_json(v: &serde_json::Value) -> Option<String> {
     match v {
         serde_json::Value::Null => Some("null".into()),
         serde_json::Value::Array(a) => a.iter().find_map(non_finite_json),
-        serde_json::Value::Object(o) => o.iter().find_map(|(k, x)| non_finite_json(x).map(|w| format!("{k}: {w}"))),
+        serde_json::Value::Object(o) => o
+            .iter()
+            .find_map(|(k, x)| non_finite_json(x).map(|w| format!("{k}: {w}"))),
         _ => None,
     }
 }
@@ -561,6 +621,8 @@ fn non_finite_json(v: &serde_json::Value) -> Option<String> {
 struct Tally {
     /// (command, exit code or "killed") → count.
     codes: BTreeMap<(String, String), usize>,
+    /// (command, exit code) → the first case that gave it.
+    first: BTreeMap<(String, String), usize>,
     /// operator → (cases, exit codes seen).
     ops: BTreeMap<String, BTreeMap<String, usize>>,
     failures: Vec<String>,
@@ -568,7 +630,12 @@ struct Tally {
     op_checked: usize,
 }
 
-fn run_case(case: &Case, dir: &Path, limit: Duration, saved: &Path) -> (String, Option<String>, bool) {
+fn run_case(
+    case: &Case,
+    dir: &Path,
+    limit: Duration,
+    saved: &Path,
+) -> (String, Option<String>, bool) {
     let deck = dir.join("case.cir");
     std::fs::write(&deck, &case.deck).unwrap();
     let circuit = elaborate(&case.deck, dir);
@@ -579,15 +646,35 @@ fn run_case(case: &Case, dir: &Path, limit: Duration, saved: &Path) -> (String, 
         "op" => vec!["op".into(), d, "--json".into()],
         "dc sweep" => {
             let (p, q) = sweep_nodes(circuit.as_ref());
-            ["dc", "sweep", &p, &q, "-1", "1", "--points", "11", "--netlist", &d]
-                .iter()
-                .map(|x| x.to_string())
-                .collect()
-        }
-        _ => ["tran", &d, "--tstop", "1", "--tstep", "0.05", "-o", s(&out_csv)]
+            [
+                "dc",
+                "sweep",
+                &p,
+                &q,
+                "-1",
+                "1",
+                "--points",
+                "11",
+                "--netlist",
+                &d,
+            ]
             .iter()
             .map(|x| x.to_string())
-            .collect(),
+            .collect()
+        }
+        _ => [
+            "tran",
+            &d,
+            "--tstop",
+            "1",
+            "--tstep",
+            "0.05",
+            "-o",
+            s(&out_csv),
+        ]
+        .iter()
+        .map(|x| x.to_string())
+        .collect(),
     };
     let o = run_limited(dir, &args, limit);
     let code = match (o.timed_out, o.code) {
@@ -608,11 +695,22 @@ fn run_case(case: &Case, dir: &Path, limit: Duration, saved: &Path) -> (String, 
     let mut problem = None;
     let mut kcl = false;
     if o.timed_out {
-        problem = Some(format!("{what}: no answer within {limit:?} (hang); deck {}", save()));
+        problem = Some(format!(
+            "{what}: no answer within {limit:?} (hang); deck {}",
+            save()
+        ));
     } else if o.code.is_none() || o.stderr.contains("panicked") {
-        problem = Some(format!("{what}: crashed (exit {code})\n    {}\n    deck {}", tail(&o.stderr), save()));
+        problem = Some(format!(
+            "{what}: crashed (exit {code})\n    {}\n    deck {}",
+            tail(&o.stderr),
+            save()
+        ));
     } else if !matches!(o.code, Some(0..=4)) {
-        problem = Some(format!("{what}: exit {code} is not a documented code\n    {}\n    deck {}", tail(&o.stderr), save()));
+        problem = Some(format!(
+            "{what}: exit {code} is not a documented code\n    {}\n    deck {}",
+            tail(&o.stderr),
+            save()
+        ));
     } else if matches!(o.code, Some(0) | Some(4)) {
         let bad = match case.command {
             "tran" => non_finite_csv(&std::fs::read_to_string(&out_csv).unwrap_or_default()),
@@ -622,19 +720,33 @@ fn run_case(case: &Case, dir: &Path, limit: Duration, saved: &Path) -> (String, 
                 .and_then(|j| non_finite_json(&j)),
         };
         if let Some(w) = bad {
-            problem = Some(format!("{what}: exit {code} but the output contains `{w}`; deck {}", save()));
+            problem = Some(format!(
+                "{what}: exit {code} but the output contains `{w}`; deck {}",
+                save()
+            ));
         } else if case.command == "op" && o.code == Some(0) {
-            match (&circuit, serde_json::from_str::<serde_json::Value>(&o.stdout)) {
+            match (
+                &circuit,
+                serde_json::from_str::<serde_json::Value>(&o.stdout),
+            ) {
                 (Some(c), Ok(j)) => {
                     if let Err(e) = check_op(c, &j) {
                         kcl = true;
-                        problem = Some(format!("{what}: exit 0 but the state is wrong: {e}; deck {}", save()));
+                        problem = Some(format!(
+                            "{what}: exit 0 but the state is wrong: {e}; deck {}",
+                            save()
+                        ));
                     }
                 }
                 (None, _) => {
-                    problem = Some(format!("{what}: exit 0 on a deck the library does not elaborate; deck {}", save()))
+                    problem = Some(format!(
+                        "{what}: exit 0 on a deck the library does not elaborate; deck {}",
+                        save()
+                    ))
                 }
-                (_, Err(e)) => problem = Some(format!("{what}: stdout is not JSON ({e}); deck {}", save())),
+                (_, Err(e)) => {
+                    problem = Some(format!("{what}: stdout is not JSON ({e}); deck {}", save()))
+                }
             }
         }
     }
@@ -671,9 +783,20 @@ fn mutation_suite(default_cases: usize, limit: Duration) {
                     let case = make_case(i, master, seeds);
                     let (code, problem, kcl) = run_case(&case, dir.path(), limit, saved);
                     let mut t = tally.lock().unwrap();
-                    *t.codes.entry((case.command.to_string(), code.clone())).or_default() += 1;
+                    *t.codes
+                        .entry((case.command.to_string(), code.clone()))
+                        .or_default() += 1;
+                    let f = t
+                        .first
+                        .entry((case.command.to_string(), code.clone()))
+                        .or_insert(i);
+                    *f = (*f).min(i);
                     for op in &case.ops {
-                        *t.ops.entry(op.to_string()).or_default().entry(code.clone()).or_default() += 1;
+                        *t.ops
+                            .entry(op.to_string())
+                            .or_default()
+                            .entry(code.clone())
+                            .or_default() += 1;
                     }
                     if case.command == "op" && code == "0" {
                         t.op_checked += 1;
@@ -696,7 +819,8 @@ fn mutation_suite(default_cases: usize, limit: Duration) {
         start.elapsed().as_secs_f64()
     );
     for ((cmd, code), n) in &t.codes {
-        eprintln!("  {cmd:>8}  exit {code:>6}: {n}");
+        let first = t.first[&(cmd.clone(), code.clone())];
+        eprintln!("  {cmd:>8}  exit {code:>6}: {n} (first: case {first})");
     }
     for (op, codes) in &t.ops {
         let total: usize = codes.values().sum();
@@ -752,5 +876,8 @@ fn mutation_operators_change_the_deck() {
         // family-swap needs a .model card (sec5 has one).
         assert!(changed, "operator {op} never changed the deck");
     }
-    assert_eq!(numbers("R1 n1 n2 fte w=3 alpha=0.4 1k -2e-3"), vec![(15, 16), (23, 26), (27, 29), (30, 35)]);
+    assert_eq!(
+        numbers("R1 n1 n2 fte w=3 alpha=0.4 1k -2e-3"),
+        vec![(15, 16), (23, 26), (27, 29), (30, 35)]
+    );
 }

@@ -88,9 +88,7 @@ impl Timed {
         assert!(
             !self.timed_out,
             "`sncircuit {}` was killed after {:.1} s (hang)\n{}",
-            self.args,
-            self.secs,
-            self.stderr
+            self.args, self.secs, self.stderr
         );
         assert_eq!(
             self.code,
@@ -167,14 +165,31 @@ fn op_with_nan_residuals_does_not_panic() {
     timed(
         dir.path(),
         &[
-            "gen", "random", "--nodes", "30", "--families", "tanh,deadzone", "--sources", "2",
-            "--negative-fraction", "0.5", "--seed", "8", "-o", s(&f),
+            "gen",
+            "random",
+            "--nodes",
+            "30",
+            "--families",
+            "tanh,deadzone",
+            "--sources",
+            "2",
+            "--negative-fraction",
+            "0.5",
+            "--seed",
+            "8",
+            "-o",
+            s(&f),
         ],
         SHORT,
     )
     .code(0);
     let r = timed(dir.path(), &["op", s(&f)], Duration::from_secs(120));
-    assert!(!r.timed_out && matches!(r.code, Some(0) | Some(3)), "exit {:?}\n{}", r.code, r.stderr);
+    assert!(
+        !r.timed_out && matches!(r.code, Some(0) | Some(3)),
+        "exit {:?}\n{}",
+        r.code,
+        r.stderr
+    );
     assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
 }
 
@@ -264,7 +279,16 @@ fn gen_random_refuses_what_it_cannot_hold() {
     let f = dir.path().join("big.cir");
     timed(
         dir.path(),
-        &["gen", "random", "--nodes", "1000000", "--avg-degree", "1000", "-o", s(&f)],
+        &[
+            "gen",
+            "random",
+            "--nodes",
+            "1000000",
+            "--avg-degree",
+            "1000",
+            "-o",
+            s(&f),
+        ],
         SHORT,
     )
     .code(1)
@@ -291,7 +315,11 @@ fn many_duplicates_are_reported_in_linear_time_and_bounded() {
         .stderr_has("E0228")
         .stderr_has("59949 more elaboration error(s)");
     assert!(r.secs < 20.0, "{:.1} s", r.secs);
-    assert!(r.stderr.len() < 100_000, "{} bytes of stderr", r.stderr.len());
+    assert!(
+        r.stderr.len() < 100_000,
+        "{} bytes of stderr",
+        r.stderr.len()
+    );
 }
 
 /// 2·10^5 `.param` continuation lines: every number lower-cased the rest of
@@ -317,11 +345,19 @@ fn long_param_continuations_are_linear() {
 fn a_huge_bad_line_is_clipped() {
     let dir = tempfile::tempdir().unwrap();
     let f = dir.path().join("long.cir");
-    let t = format!("long\nR1 a 0 {}\nR2 a 0 1 {}\n.end\n", "7".repeat(20_000_000), "y".repeat(10_000));
+    let t = format!(
+        "long\nR1 a 0 {}\nR2 a 0 1 {}\n.end\n",
+        "7".repeat(20_000_000),
+        "y".repeat(10_000)
+    );
     std::fs::write(&f, t).unwrap();
     let r = timed(dir.path(), &["check", s(&f)], SHORT);
     r.code(2).stderr_has("…");
-    assert!(r.stderr.len() < 20_000, "{} bytes of stderr", r.stderr.len());
+    assert!(
+        r.stderr.len() < 20_000,
+        "{} bytes of stderr",
+        r.stderr.len()
+    );
     assert!(r.stdout_len < 1000);
 }
 
@@ -350,4 +386,30 @@ fn numbers_in_messages_are_short() {
     ] {
         timed(&repo(), args, SHORT).code(1).short_numbers();
     }
+}
+
+/// Found by the mutation test (seed 1, cases 3716 and 441): a tanh edge with
+/// vs = 1.8e308 or a Josephson edge with ic = 1e308 at zero tension had
+/// cocontent inf·0 = NaN, so `op` exited 0 and printed NaN (`null` in
+/// JSON). The cocontent at v = 0 is 0.
+#[test]
+fn cocontent_with_huge_parameters_is_finite() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("c.cir");
+    std::fs::write(
+        &f,
+        "c\n.model th tanh(is=1 vs=1)\n.model jj josephson(ic=1 phi=1)\n\
+         R1 a b th is=1.0819 vs=1.7976931348623157e308\nR2 b c jj ic=1e308\nR3 c 0 1\nR4 a 0 1\n.end\n",
+    )
+    .unwrap();
+    let r = run_in(dir.path(), &["op", s(&f), "--json"]);
+    r.ok();
+    assert!(!r.stdout.contains("null"), "{}", r.stdout);
+    let j = r.json();
+    assert_eq!(
+        j["solution"]["cocontent"].as_f64(),
+        Some(0.0),
+        "{}",
+        r.stdout
+    );
 }

@@ -21,9 +21,7 @@ pub struct Cluster {
 /// value down; nodes inside a cluster in index order.
 pub fn clusters(values: &[f64], tol: f64) -> Vec<Cluster> {
     let mut idx: Vec<usize> = (0..values.len()).collect();
-    idx.sort_by(|&a, &b| {
-        values[b].total_cmp(&values[a])
-    });
+    idx.sort_by(|&a, &b| values[b].total_cmp(&values[a]));
     let mut out: Vec<Cluster> = Vec::new();
     let mut cur: Vec<usize> = Vec::new();
     for (k, &i) in idx.iter().enumerate() {

@@ -1069,7 +1069,10 @@ impl<'a> Elab<'a> {
                         crate::family::num(tstop)
                     ),
                 ),
-                _ => (t.tstop.span, format!("tstop = {}", crate::family::num(tstop))),
+                _ => (
+                    t.tstop.span,
+                    format!("tstop = {}", crate::family::num(tstop)),
+                ),
             };
             return Err(
                 Diagnostic::error(codes::BAD_TRAN, "`.tran` needs 0 ≤ tstart < tstop")

@@ -38,7 +38,10 @@ fn floor_boundary(t: &str, i: usize) -> usize {
 /// characters around the span, and the span's range inside it. Rendering
 /// costs O(window), not O(file): a deck with 30 000 diagnostics, or one
 /// 100 MB line, renders in linear time and bounded output.
-fn excerpt(file: &SourceFile, range: std::ops::Range<usize>) -> (String, usize, std::ops::Range<usize>) {
+fn excerpt(
+    file: &SourceFile,
+    range: std::ops::Range<usize>,
+) -> (String, usize, std::ops::Range<usize>) {
     let (l0, _) = file.line_col(range.start);
     let (l1, _) = file.line_col(range.end);
     let l1 = l1.min(l0 + MAX_SPAN_LINES - 1).min(file.line_count());
@@ -203,7 +206,8 @@ impl Diagnostic {
             .with_config(config);
         // ariadne draws no underline for a label without a message (only
         // colour), so a plain-text rendering would show no caret at all.
-        let label = Label::new((name.clone(), range.clone())).with_message(self.label.as_deref().unwrap_or("here"));
+        let label = Label::new((name.clone(), range.clone()))
+            .with_message(self.label.as_deref().unwrap_or("here"));
         b = b.with_label(label);
         for n in &self.notes {
             b = b.with_note(n);

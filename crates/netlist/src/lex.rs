@@ -401,7 +401,11 @@ pub fn number_prefix(s: &str) -> Option<(f64, &str)> {
     // Only the first three bytes decide the suffix (lower-casing the whole
     // rest of the card made a `.param` card with 10⁵ continuations
     // quadratic).
-    let lower: Vec<u8> = rest.bytes().take(3).map(|c| c.to_ascii_lowercase()).collect();
+    let lower: Vec<u8> = rest
+        .bytes()
+        .take(3)
+        .map(|c| c.to_ascii_lowercase())
+        .collect();
     let (scale, used) = if lower.starts_with(b"meg") {
         (1e6, 3)
     } else if lower.starts_with(b"mil") {

@@ -295,7 +295,10 @@ mod read_tests {
     #[test]
     fn devices_and_directories_are_refused_without_reading() {
         let e = read_source(Path::new("/dev/zero"), MAX_SOURCE_BYTES).unwrap_err();
-        assert!(matches!(e, ReadError::NotRegular("a character device")), "{e}");
+        assert!(
+            matches!(e, ReadError::NotRegular("a character device")),
+            "{e}"
+        );
         let e = read_source(Path::new("/"), MAX_SOURCE_BYTES).unwrap_err();
         assert!(matches!(e, ReadError::NotRegular("a directory")), "{e}");
     }
@@ -307,7 +310,10 @@ mod read_tests {
         let p = dir.join("ten.cir");
         std::fs::write(&p, b"0123456789").unwrap();
         assert_eq!(read_source(&p, 10).unwrap(), "0123456789");
-        assert!(matches!(read_source(&p, 9), Err(ReadError::TooLarge { limit: 9 })));
+        assert!(matches!(
+            read_source(&p, 9),
+            Err(ReadError::TooLarge { limit: 9 })
+        ));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

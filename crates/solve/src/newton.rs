@@ -473,7 +473,8 @@ fn residual_ok(tol: &Tol, edges: &Edges, w: &Work, vhat: &[f64]) -> bool {
     }
     for k in 0..w.v.len() {
         if edges.cc[k]
-            && !((w.v[k] - vhat[k]).abs() <= tol.vntol + tol.reltol * w.v[k].abs().max(vhat[k].abs()))
+            && !((w.v[k] - vhat[k]).abs()
+                <= tol.vntol + tol.reltol * w.v[k].abs().max(vhat[k].abs()))
         {
             return false;
         }

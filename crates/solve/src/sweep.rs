@@ -16,8 +16,8 @@ use crate::linsys::BackendChoice;
 use crate::newton::{evaluate, factor, hybrid, Extra, HybridOpts, Report};
 use crate::op::{Dc, DcError, OpSolution, Strategy};
 use crate::system::SweepParam;
-use sncircuit_model::{Circuit, Source, Term};
 use sncircuit_model::family::num;
+use sncircuit_model::{Circuit, Source, Term};
 
 /// What to sweep.
 #[derive(Debug, Clone)]
@@ -755,9 +755,7 @@ pub fn grid(
         }
     };
     let h = (stop / 2.0 - start / 2.0).abs() * 2.0 / (n - 1) as f64;
-    let mut v: Vec<f64> = (0..n)
-        .map(|k| tidy(lerp(k as f64), h))
-        .collect();
+    let mut v: Vec<f64> = (0..n).map(|k| tidy(lerp(k as f64), h)).collect();
     v[0] = start;
     v[n - 1] = stop;
     Ok(v)
@@ -819,7 +817,10 @@ mod grid_tests {
     /// The limit itself: exactly 10^7 points is allowed (0..=9 999 999).
     #[test]
     fn the_limit_is_inclusive() {
-        assert_eq!(grid(0.0, 9_999_999.0, None, Some(1.0)).unwrap().len(), 10_000_000);
+        assert_eq!(
+            grid(0.0, 9_999_999.0, None, Some(1.0)).unwrap().len(),
+            10_000_000
+        );
         assert!(grid(0.0, 10_000_000.0, None, Some(1.0)).is_err());
     }
 }

@@ -155,7 +155,10 @@ pub fn default_max_steps(tstop: f64, tmax: f64) -> u64 {
 /// with the steepest edge there (largest |dψ/dv|).
 fn blame(c: &Circuit, sys: &System, r: &crate::newton::Report, w: &Work) -> String {
     if let Some((k, v)) = r.nonfinite_edge {
-        return format!("; edge `{}` is not finite at tension {v:.6e} V", c.edges[k].name);
+        return format!(
+            "; edge `{}` is not finite at tension {v:.6e} V",
+            c.edges[k].name
+        );
     }
     let mut s = String::new();
     if let Some(k) = r.worst_edge {
@@ -319,8 +322,8 @@ pub fn transient(
             checkpoints.push(t);
             let m = checkpoints.len() - 1;
             let (a0, t0) = ((m / 2) as u64 * 1000, checkpoints[m / 2]);
-            let projected = attempts as f64
-                + (spec.tstop - t) * (attempts - a0) as f64 / (t - t0).max(0.0);
+            let projected =
+                attempts as f64 + (spec.tstop - t) * (attempts - a0) as f64 / (t - t0).max(0.0);
             if !(projected <= max_steps as f64) {
                 let reason = if t > t0 {
                     format!(
@@ -426,7 +429,10 @@ pub fn transient(
             }
             fails_in_row += 1;
             h *= 0.125;
-            cause = format!("; the last rejected step failed in Newton{}", blame(c, &sys, &r, &w));
+            cause = format!(
+                "; the last rejected step failed in Newton{}",
+                blame(c, &sys, &r, &w)
+            );
             if h < hmin || fails_in_row > 40 {
                 return Err(TranError::StepTooSmall {
                     time: t,
@@ -581,9 +587,7 @@ pub fn transient(
             .collect();
         if !big.is_empty() {
             let mut big = big;
-            big.sort_by(|a, b| {
-                y_new[*b].abs().total_cmp(&y_new[*a].abs())
-            });
+            big.sort_by(|a, b| y_new[*b].abs().total_cmp(&y_new[*a].abs()));
             if !spec.every_step && times.last() != Some(&t) {
                 times.push(t);
                 rows.push(record(&y_new));
@@ -760,7 +764,12 @@ mod step_control_tests {
         assert!(partial.times.len() >= 2 && partial.times.len() <= 21);
         assert!(partial.times.windows(2).all(|w| w[0] < w[1]));
         for (t, row) in partial.times.iter().zip(&partial.rows) {
-            assert!((row[0] - (-t).exp()).abs() < 2e-2, "t = {t}: {} vs {}", row[0], (-t).exp());
+            assert!(
+                (row[0] - (-t).exp()).abs() < 2e-2,
+                "t = {t}: {} vs {}",
+                row[0],
+                (-t).exp()
+            );
         }
     }
 
@@ -785,7 +794,10 @@ mod step_control_tests {
         };
         assert!(steps <= 10_000, "{msg}");
         assert!(time < 1e-2, "{msg}");
-        assert!(msg.contains("crawling") && msg.contains("edge there: `r4`"), "{msg}");
+        assert!(
+            msg.contains("crawling") && msg.contains("edge there: `r4`"),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -16,7 +16,10 @@ pub struct Chua {
 impl Chua {
     pub fn new(ga: f64, gb: f64, bp: f64) -> Result<Chua, String> {
         if !(bp > 0.0 && bp.is_finite()) {
-            return Err(format!("the breakpoint bp must be positive (got {})", super::num(bp)));
+            return Err(format!(
+                "the breakpoint bp must be positive (got {})",
+                super::num(bp)
+            ));
         }
         // ψ on v > 0: ga·v up to bp, then gb·v + (ga−gb)·bp.
         // Zeros besides 0 on v > bp: v* = bp·(1 − ga/gb) when it exceeds bp.

@@ -13,7 +13,10 @@ pub struct DeadZone {
 impl DeadZone {
     pub fn new(w: f64, d: f64) -> Result<DeadZone, String> {
         if !(d >= 0.0) {
-            return Err(format!("the dead-zone half width d must be ≥ 0 (got {})", super::num(d)));
+            return Err(format!(
+                "the dead-zone half width d must be ≥ 0 (got {})",
+                super::num(d)
+            ));
         }
         let s = if w > 0.0 {
             1

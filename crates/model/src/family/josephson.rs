@@ -83,7 +83,14 @@ impl EdgeFunction for Josephson {
     fn cocontent(&self, v: f64) -> f64 {
         // 1 − cos x = 2 sin²(x/2), accurate for small x.
         let h = (0.5 * v / self.phi).sin();
-        2.0 * self.ic * self.phi * h * h
+        let r = 2.0 * self.ic * self.phi * h * h;
+        if r.is_finite() {
+            r
+        } else {
+            // 2·ic·phi overflows (ic = 1e308): at v = 0 the value is 0, not
+            // inf·0 = NaN.
+            2.0 * h * h * self.phi * self.ic
+        }
     }
     fn traits(&self) -> &EdgeTraits {
         &self.traits

@@ -15,7 +15,10 @@ pub struct Power {
 impl Power {
     pub fn new(w: f64, alpha: f64) -> Result<Power, String> {
         if !(alpha > 0.0 && alpha.is_finite()) {
-            return Err(format!("alpha must be positive (got {})", super::num(alpha)));
+            return Err(format!(
+                "alpha must be positive (got {})",
+                super::num(alpha)
+            ));
         }
         let s = if w > 0.0 {
             1

@@ -77,7 +77,15 @@ impl EdgeFunction for Tanh {
     fn cocontent(&self, v: f64) -> f64 {
         // is·vs·ln cosh(x), computed without overflow.
         let x = (v / self.vs).abs();
-        self.is * self.vs * (x + (-2.0 * x).exp().ln_1p() - std::f64::consts::LN_2)
+        let b = x + (-2.0 * x).exp().ln_1p() - std::f64::consts::LN_2;
+        let r = self.is * self.vs * b;
+        if r.is_finite() {
+            r
+        } else {
+            // is·vs overflows (vs = 1e308): the value itself is small
+            // (≈ is·v²/(2·vs)), and at v = 0 it is 0, not inf·0 = NaN.
+            self.is * (self.vs * b)
+        }
     }
     fn traits(&self) -> &EdgeTraits {
         &self.traits
