@@ -397,8 +397,8 @@ pub fn random<W: Write + ?Sized>(
         "random graph: {n} nodes, average degree {avg_degree}, seed {}",
         spec.seed
     ))?;
-    for i in 1..n {
-        w.edge(&format!("n{}", parent[i] + 1), &format!("n{}", i + 1))?;
+    for (i, p) in parent.iter().enumerate().skip(1) {
+        w.edge(&format!("n{}", p + 1), &format!("n{}", i + 1))?;
     }
     drop(parent);
     // Pass 2: the extra draws again, in order.

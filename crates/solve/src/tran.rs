@@ -318,7 +318,7 @@ pub fn transient(
         // maxsteps in all: a step that keeps failing and regrowing crawls at
         // a tiny h without ever falling below delmin.
         let attempts = (stats.accepted + stats.rejected) as u64;
-        if attempts > 0 && attempts % 1000 == 0 && checkpoints.len() as u64 == attempts / 1000 {
+        if checkpoints.len() as u64 * 1000 == attempts {
             checkpoints.push(t);
             let m = checkpoints.len() - 1;
             let (a0, t0) = ((m / 2) as u64 * 1000, checkpoints[m / 2]);
