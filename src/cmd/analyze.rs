@@ -86,7 +86,9 @@ pub fn run(a: AnalyzeArgs, quiet: bool) -> CmdResult {
         };
         match simulate(c, &report, &sc) {
             Ok(o) => Some(o),
-            Err(TranError::StepTooSmall { time, step, detail }) => {
+            Err(TranError::StepTooSmall {
+                time, step, detail, ..
+            }) => {
                 return Err(Failure::NoConvergence(format!(
                     "error: the simulation stopped at t = {time:e}: timestep too small (h = {step:e}){detail}\n  = help: the analysis itself ran; drop --simulate, or loosen .options reltol\n"
                 )))

@@ -27,7 +27,7 @@ fn spec(c: &GenCommon) -> Result<GenSpec, Failure> {
     if !(0.0..=1.0).contains(&c.negative_fraction) {
         return Err(Failure::Usage(format!(
             "error: --negative-fraction {} is not in [0, 1]",
-            c.negative_fraction
+            sncircuit_model::family::num(c.negative_fraction)
         )));
     }
     Ok(GenSpec {
@@ -59,10 +59,20 @@ pub fn run(what: GenWhat, output: Option<&Path>) -> CmdResult {
             }
             if !(0.0..=1000.0).contains(&avg_degree) {
                 return Err(Failure::Usage(format!(
-                    "error: --avg-degree {avg_degree} must be in [0, 1000]"
+                    "error: --avg-degree {} must be in [0, 1000]",
+                    sncircuit_model::family::num(avg_degree)
                 )));
             }
             let s = spec(&common)?;
+            let mem = gen::random_memory(nodes, avg_degree);
+            if mem > gen::RANDOM_MEMORY_LIMIT {
+                return Err(Failure::Usage(format!(
+                    "error: --nodes {nodes} --avg-degree {avg_degree} asks for {} edges, which need about {:.1} GiB of memory to draw (limit {} GiB)\n  = help: lower --avg-degree or --nodes\n",
+                    gen::random_edge_count(nodes, avg_degree),
+                    mem as f64 / (1u64 << 30) as f64,
+                    gen::RANDOM_MEMORY_LIMIT >> 30
+                )));
+            }
             return write_streamed(output, |w| gen::random(nodes, avg_degree, &s, w));
         }
         GenWhat::Grid { rows, cols, common } => {

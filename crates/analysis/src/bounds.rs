@@ -56,8 +56,7 @@ fn dijkstra(adj: &[Vec<(usize, f64)>], s: usize, t: usize) -> Option<f64> {
     }
     impl Ord for Item {
         fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-            o.0.partial_cmp(&self.0)
-                .unwrap_or(std::cmp::Ordering::Equal)
+            o.0.total_cmp(&self.0)
         }
     }
     let mut dist = vec![f64::INFINITY; adj.len()];

@@ -209,7 +209,7 @@ pub fn sample_grid(n: f64, uniform: usize) -> Vec<f64> {
     }
     let neg: Vec<f64> = g.iter().filter(|v| **v > 0.0).map(|v| -v).collect();
     g.extend(neg);
-    g.sort_by(|a, b| a.partial_cmp(b).expect("finite grid"));
+    g.sort_by(|a, b| a.total_cmp(b));
     g.dedup();
     g
 }

@@ -35,11 +35,7 @@ pub struct Cluster {
 /// value down; nodes inside a cluster in index order.
 pub fn clusters(values: &[f64], tol: f64) -> Vec<Cluster> {
     let mut idx: Vec<usize> = (0..values.len()).collect();
-    idx.sort_by(|&a, &b| {
-        values[b]
-            .partial_cmp(&values[a])
-            .unwrap_or(std::cmp::Ordering::Equal)
-    });
+    idx.sort_by(|&a, &b| values[b].total_cmp(&values[a]));
     let mut out: Vec<Cluster> = Vec::new();
     let mut cur: Vec<usize> = Vec::new();
     for (k, &i) in idx.iter().enumerate() {

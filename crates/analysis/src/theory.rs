@@ -1022,7 +1022,7 @@ fn attacker(
     let beyond_fail = beyond
         .iter()
         .filter(|b| b.1 < -tol)
-        .min_by(|a, b| a.1.partial_cmp(&b.1).unwrap_or(std::cmp::Ordering::Equal))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|b| b.0);
 
     let (mut holds, mut witness, zero_set) = (cr.holds, cr.witness, cr.zero_set.clone());

@@ -104,14 +104,85 @@ pub enum TranError {
     System(#[from] SystemError),
     #[error("{0}")]
     Linear(#[from] LinError),
-    #[error("timestep too small at t = {time:e} (h = {step:e}): the Newton iteration does not converge there{detail}")]
+    /// The step fell below the minimum step (`.options delmin`).
+    #[error("timestep too small at t = {time:.6e} (h = {step:.3e}): the Newton iteration does not converge there{detail}")]
     StepTooSmall {
         time: f64,
         step: f64,
         detail: String,
+        /// The output rows computed before the failure.
+        partial: Box<Partial>,
+    },
+    /// The run used, or at its recent rate would need, more than
+    /// `.options maxsteps` time steps.
+    #[error("{reason} at t = {time:.6e} (h = {step:.3e}; {steps} steps attempted, limit maxsteps = {limit}){detail}")]
+    StepLimit {
+        time: f64,
+        step: f64,
+        steps: u64,
+        limit: u64,
+        reason: String,
+        detail: String,
+        /// The output rows computed before the stop.
+        partial: Box<Partial>,
     },
     #[error("the transient needs at least one node")]
     Empty,
+}
+
+/// Output rows computed before a transient failed (the times and recorded
+/// potentials, as in [`TranResult`]).
+#[derive(Debug, Clone, Default)]
+pub struct Partial {
+    pub times: Vec<f64>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+/// The steps a transient may take when `.options maxsteps` is not given:
+/// max(10⁶, 10·tstop/tmax) (a run at the largest step needs tstop/tmax).
+pub fn default_max_steps(tstop: f64, tmax: f64) -> u64 {
+    let need = 10.0 * tstop / tmax;
+    if need.is_finite() {
+        need.clamp(1e6, 1e15) as u64
+    } else {
+        1_000_000_000_000_000
+    }
+}
+
+/// Names what stopped the Newton iteration of a rejected step: an edge
+/// whose current is not finite, else the edge with the largest
+/// current/tension mismatch, and the node with the largest KCL residual
+/// with the steepest edge there (largest |dψ/dv|).
+fn blame(c: &Circuit, sys: &System, r: &crate::newton::Report, w: &Work) -> String {
+    if let Some((k, v)) = r.nonfinite_edge {
+        return format!(
+            "; edge `{}` is not finite at tension {v:.6e} V",
+            c.edges[k].name
+        );
+    }
+    let mut s = String::new();
+    if let Some(k) = r.worst_edge {
+        s += &format!("; worst edge `{}`", c.edges[k].name);
+    }
+    if let Some(v) = r.worst_var {
+        if let Some(n) = (0..sys.nnodes).find(|&n| sys.node_var[n] == Some(v as u32)) {
+            s += &format!("; worst node `{}`", c.nodes[n].name);
+        }
+        let at_v = |k: &usize| {
+            let (a, b) = sys.edge_vars(*k);
+            a == Some(v) || b == Some(v)
+        };
+        let steepest = (0..sys.nedges().min(w.g.len()))
+            .filter(at_v)
+            .max_by(|&a, &b| w.g[a].abs().total_cmp(&w.g[b].abs()));
+        if let (Some(k), None) = (steepest, r.worst_edge) {
+            s += &format!(
+                " (steepest edge there: `{}`, slope {:.3e} S)",
+                c.edges[k].name, w.g[k]
+            );
+        }
+    }
+    s + &format!("; KCL residual {:.2e} A", r.residual_abs)
 }
 
 /// Runs a transient.
@@ -145,7 +216,23 @@ pub fn transient(
         .unwrap_or_else(|| spec.tstep.min((spec.tstop - spec.tstart) / 50.0))
         .min(span)
         .max(1e-300);
-    let hmin = 1e-14 * span.max(1e-300);
+    // SPICE's minimum step, delmin = 1e-11·tmax (ngspice), kept above the
+    // resolution of t near tstop (a step below it would not advance t).
+    let hmin = if o.delmin > 0.0 {
+        o.delmin
+    } else {
+        1e-11 * tmax
+    }
+    .max(8.0 * f64::EPSILON * span.max(1e-300));
+    let max_steps = if o.maxsteps > 0 {
+        o.maxsteps
+    } else {
+        default_max_steps(span, tmax)
+    };
+    // t at every 1000th attempted step, for the rate test below.
+    let mut checkpoints: Vec<f64> = vec![0.0];
+    // What made the last step be rejected (reported with a step limit).
+    let mut cause = String::new();
     let cap: Vec<f64> = sys.cap.clone();
     let opts = HybridOpts {
         max_iter: tol.itl.max(4),
@@ -225,6 +312,50 @@ pub fn transient(
     let mut bdf1_left = 0usize;
     let mut q_prev = 0.0f64;
     while t < spec.tstop * (1.0 - 1e-12) {
+        // Step limit: every run ends. Stop when maxsteps steps have been
+        // attempted, or, checked every 1000 steps, when the rate over the
+        // last half of the run (at least 1000 steps) projects more than
+        // maxsteps in all: a step that keeps failing and regrowing crawls at
+        // a tiny h without ever falling below delmin.
+        let attempts = (stats.accepted + stats.rejected) as u64;
+        if checkpoints.len() as u64 * 1000 == attempts {
+            checkpoints.push(t);
+            let m = checkpoints.len() - 1;
+            let (a0, t0) = ((m / 2) as u64 * 1000, checkpoints[m / 2]);
+            let projected =
+                attempts as f64 + (spec.tstop - t) * (attempts - a0) as f64 / (t - t0).max(0.0);
+            if !(projected <= max_steps as f64) {
+                let reason = if t > t0 {
+                    format!(
+                        "the transient is crawling: at the rate of its last {} steps ({:.3e} s per step) it would need about {:.2e} steps to reach tstop = {}",
+                        attempts - a0,
+                        (t - t0) / (attempts - a0) as f64,
+                        projected,
+                        sncircuit_model::family::num(spec.tstop)
+                    )
+                } else {
+                    format!(
+                        "the transient is stuck: its last {} steps did not advance the time",
+                        attempts - a0
+                    )
+                };
+                return Err(step_limit(
+                    reason, t, h, attempts, max_steps, &cause, &times, &rows,
+                ));
+            }
+        }
+        if attempts >= max_steps {
+            return Err(step_limit(
+                "the transient reached its step limit".into(),
+                t,
+                h,
+                attempts,
+                max_steps,
+                &cause,
+                &times,
+                &rows,
+            ));
+        }
         if t + h > spec.tstop {
             h = spec.tstop - t;
         }
@@ -298,18 +429,16 @@ pub fn transient(
             }
             fails_in_row += 1;
             h *= 0.125;
+            cause = format!(
+                "; the last rejected step failed in Newton{}",
+                blame(c, &sys, &r, &w)
+            );
             if h < hmin || fails_in_row > 40 {
-                let detail = match r.nonfinite_edge {
-                    Some((k, v)) => format!(
-                        "; edge `{}` is not finite at tension {v:e}",
-                        c.edges[k].name
-                    ),
-                    None => format!("; KCL residual {:.2e} A", r.residual_abs),
-                };
                 return Err(TranError::StepTooSmall {
                     time: t,
                     step: h,
-                    detail,
+                    detail: blame(c, &sys, &r, &w),
+                    partial: Box::new(Partial { times, rows }),
                 });
             }
             continue;
@@ -366,11 +495,14 @@ pub fn transient(
             }
             let fac = (0.9 * q.powf(-1.0 / (order as f64 + 1.0))).clamp(0.1, 0.9);
             h *= fac;
+            let at = node_of_var(c, &sys, qk);
+            cause = format!("; the last rejected step failed the truncation-error test at {at}");
             if h < hmin {
                 return Err(TranError::StepTooSmall {
                     time: t,
                     step: h,
-                    detail: "; the truncation error cannot be met".into(),
+                    detail: format!("; the truncation error cannot be met at {at}"),
+                    partial: Box::new(Partial { times, rows }),
                 });
             }
             continue;
@@ -455,12 +587,7 @@ pub fn transient(
             .collect();
         if !big.is_empty() {
             let mut big = big;
-            big.sort_by(|a, b| {
-                y_new[*b]
-                    .abs()
-                    .partial_cmp(&y_new[*a].abs())
-                    .unwrap_or(std::cmp::Ordering::Equal)
-            });
+            big.sort_by(|a, b| y_new[*b].abs().total_cmp(&y_new[*a].abs()));
             if !spec.every_step && times.last() != Some(&t) {
                 times.push(t);
                 rows.push(record(&y_new));
@@ -524,6 +651,39 @@ pub fn transient(
     })
 }
 
+/// `node `NAME``, the first node of unknown `v` (or `unknown v`).
+fn node_of_var(c: &Circuit, sys: &System, v: usize) -> String {
+    match (0..sys.nnodes).find(|&n| sys.node_var[n] == Some(v as u32)) {
+        Some(n) => format!("node `{}`", c.nodes[n].name),
+        None => format!("unknown {v}"),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn step_limit(
+    reason: String,
+    time: f64,
+    step: f64,
+    steps: u64,
+    limit: u64,
+    cause: &str,
+    times: &[f64],
+    rows: &[Vec<f64>],
+) -> TranError {
+    TranError::StepLimit {
+        time,
+        step,
+        steps,
+        limit,
+        reason,
+        detail: cause.to_string(),
+        partial: Box::new(Partial {
+            times: times.to_vec(),
+            rows: rows.to_vec(),
+        }),
+    }
+}
+
 /// The network's Lyapunov function at potentials y.
 fn energy(sys: &System, edges: &Edges, y: &[f64], v: &mut [f64]) -> f64 {
     sys.tensions(y, v);
@@ -554,5 +714,96 @@ pub(crate) fn interpolate(pts: &[(f64, &[f64])], t: f64, out: &mut [f64]) {
         for (o, x) in out.iter_mut().zip(xj.iter()) {
             *o += l * x;
         }
+    }
+}
+
+#[cfg(test)]
+mod step_control_tests {
+    use super::*;
+
+    fn circuit(text: &str) -> Circuit {
+        let p = sncircuit_netlist::parse_str("test.cir", text, None);
+        let e = sncircuit_model::elaborate(&p);
+        assert!(!e.has_errors(), "{:?}", e.diagnostics);
+        e.circuit.unwrap()
+    }
+
+    fn spec(c: &Circuit, tstop: f64, y0: Vec<f64>) -> TranSpec {
+        TranSpec {
+            tstart: 0.0,
+            tstop,
+            tstep: tstop / 100.0,
+            tmax: None,
+            initial: y0,
+            record: (0..c.nodes.len()).collect(),
+            every_step: true,
+            steady: None,
+        }
+    }
+
+    /// `.options maxsteps=20` on a 1 Ω / 1 F discharge that needs ≥ 50
+    /// steps (tmax = tstop/50): the run stops after exactly 20 attempts, and
+    /// the partial rows it returns follow the closed form e^(−t) within 2e-2
+    /// (the error allowed per step is trtol·(reltol·|y| + vntol) ≈ 7e-3).
+    #[test]
+    fn maxsteps_stops_with_the_rows_so_far() {
+        let c = circuit("rc\nR1 a 0 1\n.options maxsteps=20\n.end\n");
+        let e = transient(&c, &spec(&c, 10.0, vec![1.0]), Default::default()).unwrap_err();
+        let TranError::StepLimit {
+            steps,
+            limit,
+            partial,
+            time,
+            ..
+        } = e
+        else {
+            panic!("expected a step limit, got {e}");
+        };
+        assert_eq!((steps, limit), (20, 20));
+        assert!(time > 0.0 && time < 10.0, "{time}");
+        assert!(partial.times.len() >= 2 && partial.times.len() <= 21);
+        assert!(partial.times.windows(2).all(|w| w[0] < w[1]));
+        for (t, row) in partial.times.iter().zip(&partial.rows) {
+            assert!(
+                (row[0] - (-t).exp()).abs() < 2e-2,
+                "t = {t}: {} vs {}",
+                row[0],
+                (-t).exp()
+            );
+        }
+    }
+
+    /// The issue-15 deck whose Newton keeps failing: the step cycles between
+    /// 2e-9 and 4e-8 and never falls below delmin, so only the rate
+    /// projection ends it (before: it ran for ever). It must stop within the
+    /// first few thousand attempts and name a node and an edge.
+    #[test]
+    fn a_crawling_transient_is_stopped_by_the_rate_projection() {
+        let c = circuit(
+            "hang\n.model c1 chua(ga=1e12 gb=-0.5)\n.model w1 pwl (-1,-2) (0,0) (1,2)\n\
+             R4 a b c1\nR8 a b w1 m=2\nB1 a 0 I={tanh(V(a))+V(a)^3}\nI1 0 a 1m\n.end\n",
+        );
+        // From the DC operating point, as `sncircuit tran` starts.
+        let op = crate::op::operating_point(&c, Default::default()).expect("op");
+        let mut s = spec(&c, 1.0, op.potentials);
+        s.every_step = false;
+        let e = transient(&c, &s, Default::default()).unwrap_err();
+        let msg = e.to_string();
+        let TranError::StepLimit { steps, time, .. } = e else {
+            panic!("expected a step limit, got {msg}");
+        };
+        assert!(steps <= 10_000, "{msg}");
+        assert!(time < 1e-2, "{msg}");
+        assert!(
+            msg.contains("crawling") && msg.contains("edge there: `r4`"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn default_step_limit() {
+        assert_eq!(default_max_steps(1.0, 0.02), 1_000_000);
+        assert_eq!(default_max_steps(1.0, 1e-6), 10_000_000);
+        assert_eq!(default_max_steps(1.0, 0.0), 1_000_000_000_000_000);
     }
 }

@@ -16,7 +16,7 @@ const SINC_MIN: f64 = -0.217_233_628_211_221_7;
 impl Josephson {
     pub fn new(ic: f64, phi: f64) -> Result<Josephson, String> {
         if !(phi > 0.0 && phi.is_finite()) {
-            return Err(format!("phi must be positive (got {phi})"));
+            return Err(format!("phi must be positive (got {})", super::num(phi)));
         }
         let g = ic / phi;
         let traits = EdgeTraits {
@@ -83,7 +83,14 @@ impl EdgeFunction for Josephson {
     fn cocontent(&self, v: f64) -> f64 {
         // 1 − cos x = 2 sin²(x/2), accurate for small x.
         let h = (0.5 * v / self.phi).sin();
-        2.0 * self.ic * self.phi * h * h
+        let r = 2.0 * self.ic * self.phi * h * h;
+        if r.is_finite() {
+            r
+        } else {
+            // 2·ic·phi overflows (ic = 1e308): at v = 0 the value is 0, not
+            // inf·0 = NaN.
+            2.0 * h * h * self.phi * self.ic
+        }
     }
     fn traits(&self) -> &EdgeTraits {
         &self.traits

@@ -28,9 +28,9 @@ impl Pwl {
                 return Err(format!(
                     "tensions must increase strictly: point {} ({}) is not above point {} ({})",
                     k + 2,
-                    w[1].0,
+                    super::num(w[1].0),
                     k + 1,
-                    w[0].0
+                    super::num(w[0].0)
                 ));
             }
         }
@@ -92,7 +92,7 @@ impl Pwl {
         // and the end slopes.
         let mut xs: Vec<f64> = pts.iter().map(|p| p.0).collect();
         xs.push(0.0);
-        xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        xs.sort_by(f64::total_cmp);
         xs.dedup();
         let lo = xs[0];
         let hi = *xs.last().unwrap();
