@@ -97,6 +97,57 @@ impl EdgeFunction for DeadZone {
     fn traits(&self) -> &EdgeTraits {
         &self.traits
     }
+    fn cocontent_iv(&self, v: f64) -> Option<Iv> {
+        if self.w < 0.0 {
+            return None;
+        }
+        let e = Iv::pt(v.abs()).sub(Iv::pt(self.d));
+        if e.hi <= 0.0 || v.abs() <= self.d {
+            return Some(Iv::pt(0.0));
+        }
+        Some(e.nonneg().sqr().scale(self.w).scale(0.5))
+    }
+    /// F(μ) = d·|μ| + μ²/(2w): the kink at μ = 0 is the dead zone (ψ⁻¹(0) is
+    /// the whole interval [−d, d]). For w = 0, 0 at μ = 0 and +∞ elsewhere.
+    fn content_iv(&self, mu: f64) -> Option<Iv> {
+        if self.w < 0.0 {
+            return None;
+        }
+        if self.w == 0.0 {
+            return Some(Iv::pt(if mu == 0.0 { 0.0 } else { f64::INFINITY }));
+        }
+        let m = Iv::pt(mu.abs());
+        Some(m.scale(self.d).add(m.sqr().div(Iv::pt(2.0 * self.w))))
+    }
+    /// Case by case (μ ≥ 0 by symmetry), each a sum of non-negative terms:
+    /// v ≥ d: (w(v − d) − μ)²/(2w); −d ≤ v < d: μ(d − v) + μ²/(2w);
+    /// v < −d: w(v + d)²/2 + μ(d − v) + μ²/(2w).
+    fn fenchel_gap(&self, v: f64, mu: f64) -> Option<Iv> {
+        if self.w <= 0.0 {
+            return power::default_gap(self, v, mu);
+        }
+        let (v, mu) = if mu < 0.0 { (-v, -mu) } else { (v, mu) };
+        if mu == 0.0 {
+            return self.cocontent_iv(v);
+        }
+        let (w, d) = (Iv::pt(self.w), Iv::pt(self.d));
+        let m = Iv::pt(mu);
+        let vv = Iv::pt(v);
+        let quad = m.sqr().div(w.scale(2.0));
+        let r = if v >= self.d {
+            vv.sub(d).mul(w).sub(m).sqr().div(w.scale(2.0))
+        } else if v >= -self.d {
+            m.mul(d.sub(vv)).add(quad)
+        } else {
+            vv.add(d)
+                .sqr()
+                .mul(w)
+                .scale(0.5)
+                .add(m.mul(d.sub(vv)))
+                .add(quad)
+        };
+        Some(r.nonneg())
+    }
     fn ngspice(&self, v: &str) -> String {
         format!("{}*sgn({v})*max(abs({v})-{},0)", pnum(self.w), pnum(self.d))
     }
@@ -121,5 +172,21 @@ mod tests {
         let t = DeadZone::new(1.0, 1.0).unwrap();
         assert_eq!(t.traits().sign, Sign::Positive);
         assert_eq!(t.traits().zeros.around_origin(), Some((-1.0, 1.0)));
+    }
+    #[test]
+    fn content() {
+        let dz = DeadZone::new(1.5, 1.0).unwrap();
+        contract::check_content(
+            &dz,
+            &[-4.0, -1.5, -1.0, -0.5, 0.0, 0.9, 1.0, 1.2, 7.0],
+            &[-3.0, -1e-3, 0.0, 0.5, 2.0],
+        );
+        // The kink: F(μ) ≈ d·|μ| for small μ, so F'(0±) = ±d.
+        assert!((dz.content(1e-9).unwrap() - (1e-9 + 1e-18 / 3.0)).abs() < 1e-24);
+        contract::check_content(
+            &DeadZone::new(2.0, 0.0).unwrap(),
+            &[-1.0, 0.5],
+            &[-1.0, 0.3],
+        );
     }
 }

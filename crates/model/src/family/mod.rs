@@ -11,6 +11,7 @@
 pub mod chua;
 pub mod deadzone;
 pub mod expr;
+pub mod interval;
 pub mod josephson;
 pub mod linear;
 pub mod power;
@@ -18,6 +19,7 @@ pub mod pwl;
 pub mod tanh;
 pub mod tunnel;
 
+use interval::Iv;
 use std::fmt;
 use std::sync::Arc;
 
@@ -180,6 +182,45 @@ pub trait EdgeFunction: Send + Sync + fmt::Debug {
     /// directly (no dispatch, no pointer chase per edge on large networks).
     fn power_law(&self) -> Option<(f64, f64)> {
         None
+    }
+    /// The content F(μ) = ∫ψ⁻¹ = sup_v (μ·v − G(v)), the Legendre
+    /// conjugate of the cocontent, for an edge that is monotone
+    /// non-decreasing and whose content has a closed form. `Some(+∞)`
+    /// outside the closure of ψ's range (a tanh edge beyond its saturation
+    /// current). `None`: not available (a non-monotone edge, or an
+    /// expression whose monotonicity is only sampled), and then no
+    /// certificate can use this edge.
+    fn content(&self, mu: f64) -> Option<f64> {
+        self.content_iv(mu).map(|f| {
+            if f.lo == f64::INFINITY {
+                f64::INFINITY
+            } else {
+                f.mid()
+            }
+        })
+    }
+    /// An enclosure of the exact G(v) at the float `v` (rounding included),
+    /// for certificates; `None` exactly when [`EdgeFunction::content_iv`] is.
+    fn cocontent_iv(&self, _v: f64) -> Option<Iv> {
+        None
+    }
+    /// An enclosure of the exact F(μ) at the float `μ`; `[+∞, +∞]` outside
+    /// the domain of F.
+    fn content_iv(&self, _mu: f64) -> Option<Iv> {
+        None
+    }
+    /// An enclosure of the Fenchel–Young gap G(v) + F(μ) − v·μ ≥ 0 at the
+    /// floats (v, μ); it is 0 exactly when μ = ψ(v). Families override the
+    /// default (which cancels catastrophically near μ = ψ(v)) with a form
+    /// whose rounding error is proportional to |μ − ψ(v)|.
+    fn fenchel_gap(&self, v: f64, mu: f64) -> Option<Iv> {
+        let g = self.cocontent_iv(v)?;
+        let f = self.content_iv(mu)?;
+        if f.lo == f64::INFINITY {
+            return Some(Iv::pt(f64::INFINITY));
+        }
+        let r = g.add(f).sub(Iv::pt(v).mul(Iv::pt(mu)));
+        Some(Iv::new(r.lo.max(0.0), r.hi))
     }
 }
 
@@ -618,6 +659,103 @@ pub(crate) mod contract {
             assert_eq!(t.monotone, s.monotone, "{}: monotone", f.describe());
             assert_eq!(t.odd, s.odd, "{}: odd", f.describe());
             assert_eq!(t.sign, s.sign, "{}: sign", f.describe());
+        }
+    }
+
+    /// Checks the content against the cocontent: the enclosures contain the
+    /// float values, the Fenchel–Young inequality G(v) + F(μ) ≥ v·μ holds on
+    /// the grid `vs × mus`, equality holds at μ = ψ(v) (the conjugate pair),
+    /// and the accurate gap agrees with the direct difference where that
+    /// difference does not cancel.
+    pub fn check_content(f: &dyn EdgeFunction, vs: &[f64], mus: &[f64]) {
+        let name = f.describe();
+        for &v in vs {
+            let g = f.cocontent_iv(v).expect("content available");
+            let gf = f.cocontent(v);
+            assert!(
+                // (the float G may itself be off by rounding: a pwl table's
+                // is a difference of two running sums)
+                g.lo <= gf + 1e-13 * (1.0 + gf.abs()) && gf - 1e-13 * (1.0 + gf.abs()) <= g.hi,
+                "{name}: G({v}) = {gf} outside [{}, {}]",
+                g.lo,
+                g.hi
+            );
+            assert!(
+                g.width() <= 1e-12 * (1.0 + gf.abs()),
+                "{name}: G({v}) enclosure too wide"
+            );
+            // Conjugate pair: the gap at μ = ψ(v) is 0 up to rounding of ψ(v).
+            let mu = f.eval(v);
+            let fy = f.fenchel_gap(v, mu).unwrap();
+            let fm = f.content(mu).unwrap();
+            // The default gap carries rounding of G, F and v·μ, each O(ε) of
+            // its size (a pwl table's F also sums μ·x_i at its breakpoints).
+            let scale = (v * mu).abs() + gf.abs() + fm.abs() + 10.0 * mu.abs();
+            assert!(
+                fy.lo <= 1e-12 * scale + 1e-300 && fy.hi <= 1e-11 * scale + 1e-300,
+                "{name}: gap at the pair ({v}, ψ(v) = {mu}) is [{}, {}]",
+                fy.lo,
+                fy.hi
+            );
+            assert!(
+                (gf + fm - v * mu).abs() <= 1e-10 * (1.0 + scale),
+                "{name}: G({v}) + F(ψ(v)) = {} ≠ v·ψ(v) = {}",
+                gf + fm,
+                v * mu
+            );
+            for &m in mus {
+                let fm = f.content(m).unwrap();
+                let fy = f.fenchel_gap(v, m).unwrap();
+                assert!(
+                    fy.lo >= 0.0 && fy.lo <= fy.hi,
+                    "{name}: gap ({v}, {m}) = {fy:?}"
+                );
+                if fm.is_infinite() {
+                    assert_eq!(
+                        fy.hi,
+                        f64::INFINITY,
+                        "{name}: gap ({v}, {m}) finite outside the domain"
+                    );
+                    continue;
+                }
+                let direct = gf + fm - v * m;
+                assert!(
+                    direct >= -1e-10 * (1.0 + (v * m).abs() + gf.abs() + fm.abs()),
+                    "{name}: Fenchel–Young fails at ({v}, {m}): {direct}"
+                );
+                let tol = 1e-10 * (1.0 + (v * m).abs() + gf.abs() + fm.abs());
+                assert!(
+                    fy.lo - tol <= direct && direct <= fy.hi + tol,
+                    "{name}: gap ({v}, {m}) = [{}, {}], direct {direct}",
+                    fy.lo,
+                    fy.hi
+                );
+            }
+        }
+        // F is the supremum: no tension on a fine grid beats it.
+        for &m in mus {
+            let fm = f.content(m).unwrap();
+            let best = (-4000..=4000)
+                .map(|k| {
+                    let v = k as f64 * 0.01;
+                    m * v - f.cocontent(v)
+                })
+                .fold(f64::NEG_INFINITY, f64::max);
+            assert!(
+                best <= fm + 1e-9 * (1.0 + fm.abs()),
+                "{name}: F({m}) = {fm} < {best}"
+            );
+            if fm.is_finite() && f.traits().unbounded {
+                // ... and the grid comes close to it when the maximiser is
+                // inside the grid (|ψ⁻¹(μ)| ≤ 40).
+                if let Some(x) = invert_monotone(f, m).filter(|x| x.abs() < 39.0) {
+                    let at = m * x - f.cocontent(x);
+                    assert!(
+                        (at - fm).abs() <= 1e-8 * (1.0 + fm.abs()),
+                        "{name}: F({m}) = {fm}, μ·v − G(v) at ψ⁻¹ = {at}"
+                    );
+                }
+            }
         }
     }
 }

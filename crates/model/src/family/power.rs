@@ -3,6 +3,7 @@
 //! at v = 0; the inverse v = sgn(i)·|i/w|^{1/α} has a finite slope, which is
 //! why solvers treat these edges in current-controlled form.
 
+use super::interval::pow_iv;
 use super::*;
 
 #[derive(Debug, Clone)]
@@ -137,6 +138,52 @@ impl EdgeFunction for Power {
     fn power_law(&self) -> Option<(f64, f64)> {
         Some((self.w, self.alpha))
     }
+    /// w·|v|^β/β with β = α + 1 (β enclosed: α + 1 need not be a float).
+    fn cocontent_iv(&self, v: f64) -> Option<Iv> {
+        if self.w < 0.0 {
+            return None;
+        }
+        let beta = Iv::pt(self.alpha).add(Iv::pt(1.0));
+        Some(pow_iv(Iv::pt(v.abs()), beta).scale(self.w).div(beta))
+    }
+    /// F(μ) = (α/β)·|μ|·(|μ|/w)^{1/α}; for w = 0, 0 at μ = 0 and +∞ elsewhere.
+    fn content_iv(&self, mu: f64) -> Option<Iv> {
+        if self.w < 0.0 {
+            return None;
+        }
+        if self.w == 0.0 {
+            return Some(Iv::pt(if mu == 0.0 { 0.0 } else { f64::INFINITY }));
+        }
+        let a = Iv::pt(self.alpha);
+        let beta = a.add(Iv::pt(1.0));
+        let r = Iv::pt(mu.abs()).div(Iv::pt(self.w));
+        let inv = Iv::pt(1.0).div(a);
+        Some(a.div(beta).mul(Iv::pt(mu.abs())).mul(pow_iv(r, inv)))
+    }
+    /// For v and μ of one sign: with v_μ = ψ⁻¹(μ) and e = v/v_μ − 1, the gap
+    /// is |μ|·v_μ·φ(e), φ(e) = ((1+e)^β − 1 − β·e)/β, summed as its binomial
+    /// series when |e| ≤ 1/16 (no cancellation; the tail is bounded).
+    fn fenchel_gap(&self, v: f64, mu: f64) -> Option<Iv> {
+        if self.w <= 0.0 || v == 0.0 || mu == 0.0 || (v > 0.0) != (mu > 0.0) {
+            return default_gap(self, v, mu);
+        }
+        let (v, mu) = (v.abs(), mu.abs());
+        let a = Iv::pt(self.alpha);
+        let beta = a.add(Iv::pt(1.0));
+        let vmu = pow_iv(Iv::pt(mu).div(Iv::pt(self.w)), Iv::pt(1.0).div(a));
+        if !(vmu.lo > 0.0) || !vmu.is_finite() {
+            return default_gap(self, v, mu);
+        }
+        let q = Iv::pt(v).div(vmu);
+        let e = q.sub(Iv::pt(1.0));
+        let phi = if e.mag() <= 1.0 / 16.0 {
+            binomial_phi(beta, e)
+        } else {
+            pow_iv(q, beta).sub(Iv::pt(1.0)).sub(beta.mul(e)).div(beta)
+        };
+        let r = Iv::pt(mu).mul(vmu).mul(phi);
+        Some(Iv::new(r.lo.max(0.0), r.hi))
+    }
     fn ngspice(&self, v: &str) -> String {
         format!("{}*pwr({v},{})", pnum(self.w), num(self.alpha))
     }
@@ -145,6 +192,44 @@ impl EdgeFunction for Power {
     }
     fn params(&self) -> Vec<(&'static str, f64)> {
         vec![("w", self.w), ("alpha", self.alpha)]
+    }
+}
+
+/// The default Fenchel–Young gap G + F − v·μ (see [`EdgeFunction::fenchel_gap`]).
+pub(crate) fn default_gap(f: &dyn EdgeFunction, v: f64, mu: f64) -> Option<Iv> {
+    let g = f.cocontent_iv(v)?;
+    let c = f.content_iv(mu)?;
+    if c.lo == f64::INFINITY {
+        return Some(Iv::pt(f64::INFINITY));
+    }
+    let r = g.add(c).sub(Iv::pt(v).mul(Iv::pt(mu)));
+    Some(Iv::new(r.lo.max(0.0), r.hi))
+}
+
+/// φ(e) = Σ_{n≥2} c_n·eⁿ with c_2 = (β−1)/2, c_{n+1} = c_n·(β−n)/(n+1)
+/// (the binomial series of ((1+e)^β − 1 − β·e)/β), for |e| ≤ 1/16. Once
+/// n ≥ β the ratio of successive terms is at most |e| ≤ 1/16, so the tail
+/// after the last term t is at most |t|·(1/16)/(1 − 1/16) = |t|/15; it is
+/// added to the enclosure.
+fn binomial_phi(beta: Iv, e: Iv) -> Iv {
+    let mut c = beta.sub(Iv::pt(1.0)).div(Iv::pt(2.0));
+    let mut en = e.sqr();
+    let mut sum = c.mul(en);
+    let first = sum.mag();
+    let mut n = 2u32;
+    loop {
+        c = c
+            .mul(beta.sub(Iv::pt(n as f64)))
+            .div(Iv::pt((n + 1) as f64));
+        en = en.mul(e);
+        n += 1;
+        let t = c.mul(en);
+        sum = sum.add(t);
+        let tail = t.mag() / 15.0;
+        if (n as f64) >= beta.hi && (tail <= 1e-20 * first || n > 200) {
+            let tail = tail.next_up();
+            return Iv::new((sum.lo - tail).next_down(), (sum.hi + tail).next_up());
+        }
     }
 }
 
@@ -162,5 +247,34 @@ mod tests {
         let p = Power::new(4.0, 0.2).unwrap();
         assert_eq!(p.eval_slope(0.0).1, f64::INFINITY);
         assert!(Power::new(1.0, 0.0).is_err());
+    }
+    #[test]
+    fn content() {
+        for (w, a) in [(3.0, 0.4), (4.0, 0.2), (1.0, 1.0), (2.0, 1.5), (0.5, 3.0)] {
+            let p = Power::new(w, a).unwrap();
+            contract::check_content(
+                &p,
+                &[-30.0, -1.0, -1e-3, 0.0, 1e-4, 0.7, 25.0],
+                &[-5.0, -0.01, 0.0, 0.3, 4.0],
+            );
+        }
+        assert!(Power::new(-1.0, 0.5).unwrap().content(1.0).is_none());
+        // Near the conjugate pair the gap is second order: for v = v_μ(1+e),
+        // gap ≈ |μ|·v_μ·(β−1)/2·e², here with e = 1e-9 about 1e-18 relative,
+        // far below what G + F − vμ could resolve.
+        let p = Power::new(3.0, 0.4).unwrap();
+        let vmu = 2.0f64;
+        let mu = p.eval(vmu);
+        let v = vmu * (1.0 + 1e-9);
+        let g = p.fenchel_gap(v, mu).unwrap();
+        let want = mu * vmu * 0.2 * 1e-18;
+        // The enclosure of v_μ (powf, widened by 4 ulp) is ~1e-15 wide, so e
+        // is known to ~1e-6 relative and e² to ~2e-6: allow 1e-4. The direct
+        // difference would carry an error of ~1e-16·v·μ, 100 times the gap.
+        assert!(
+            g.contains(want) || (g.mid() - want).abs() <= 1e-4 * want,
+            "{g:?} vs {want}"
+        );
+        assert!(g.width() <= 1e-4 * want, "{g:?}");
     }
 }

@@ -249,6 +249,53 @@ impl Pwl {
     }
 }
 
+/// Enclosures for certificates: the edge is the exact linear interpolant of
+/// the table's floats (and its end segments extended).
+impl Pwl {
+    fn slope_iv(&self, i: usize) -> Iv {
+        let (a, b) = (self.points[i], self.points[i + 1]);
+        Iv::pt(b.1)
+            .sub(Iv::pt(a.1))
+            .div(Iv::pt(b.0).sub(Iv::pt(a.0)))
+    }
+    /// ψ(t) enclosed: a breakpoint's own value, else the interpolant.
+    fn psi_iv(&self, t: f64) -> Iv {
+        let pts = &self.points;
+        let n = pts.len();
+        if let Some(p) = pts.iter().find(|p| p.0 == t) {
+            return Iv::pt(p.1);
+        }
+        let k = pts.iter().rposition(|p| p.0 < t).unwrap_or(0).min(n - 2);
+        let (xk, yk) = pts[k];
+        Iv::pt(yk).add(self.slope_iv(k).mul(Iv::pt(t).sub(Iv::pt(xk))))
+    }
+    /// G(x) = ∫₀^x ψ enclosed, as trapezoids between 0, the breakpoints
+    /// strictly between 0 and x, and x (exact for the interpolant).
+    fn g_iv(&self, x: f64) -> Iv {
+        if x == 0.0 {
+            return Iv::pt(0.0);
+        }
+        let (a, b) = if x > 0.0 { (0.0, x) } else { (x, 0.0) };
+        let mut ts = vec![a];
+        ts.extend(self.points.iter().map(|p| p.0).filter(|&t| t > a && t < b));
+        ts.push(b);
+        let mut acc = Iv::pt(0.0);
+        for w in ts.windows(2) {
+            acc = acc.add(
+                self.psi_iv(w[0])
+                    .add(self.psi_iv(w[1]))
+                    .mul(Iv::pt(w[1]).sub(Iv::pt(w[0])))
+                    .scale(0.5),
+            );
+        }
+        if x > 0.0 {
+            acc
+        } else {
+            acc.neg()
+        }
+    }
+}
+
 impl EdgeFunction for Pwl {
     fn family(&self) -> Family {
         Family::Pwl
@@ -271,6 +318,46 @@ impl EdgeFunction for Pwl {
         } else {
             None
         }
+    }
+    fn cocontent_iv(&self, v: f64) -> Option<Iv> {
+        self.traits.monotone.then(|| self.g_iv(v))
+    }
+    /// F(μ) = μ·x_i − G(x_i) + (μ − y_i)²/(2 s_i) on the segment i whose
+    /// current range holds μ (slope s_i > 0); μ·x_i − G(x_i) when μ is a
+    /// table value y_i; +∞ beyond a flat end segment.
+    fn content_iv(&self, mu: f64) -> Option<Iv> {
+        if !self.traits.monotone {
+            return None;
+        }
+        let pts = &self.points;
+        let n = pts.len();
+        let at = |i: usize, s: Option<Iv>| -> Iv {
+            let (x, y) = pts[i];
+            let base = Iv::pt(mu).mul(Iv::pt(x)).sub(self.g_iv(x));
+            match s {
+                Some(s) => base.add(Iv::pt(mu).sub(Iv::pt(y)).sqr().div(s.scale(2.0))),
+                None => base,
+            }
+        };
+        if let Some(i) = pts.iter().position(|p| p.1 == mu) {
+            return Some(at(i, None));
+        }
+        if mu < pts[0].1 {
+            return Some(if pts[1].1 == pts[0].1 {
+                Iv::pt(f64::INFINITY)
+            } else {
+                at(0, Some(self.slope_iv(0)))
+            });
+        }
+        if mu > pts[n - 1].1 {
+            return Some(if pts[n - 1].1 == pts[n - 2].1 {
+                Iv::pt(f64::INFINITY)
+            } else {
+                at(n - 1, Some(self.slope_iv(n - 2)))
+            });
+        }
+        let i = (0..n - 1).find(|&i| pts[i].1 < mu && mu < pts[i + 1].1)?;
+        Some(at(i, Some(self.slope_iv(i))))
     }
     fn ngspice(&self, v: &str) -> String {
         let mut s = format!("pwl({v}");
@@ -317,5 +404,33 @@ mod tests {
         let neg = Pwl::new(vec![(-1.0, 2.0), (1.0, -2.0)]).unwrap();
         assert_eq!(neg.traits().sign, Sign::StrictlyNegative);
         assert!(Pwl::new(vec![(0.0, 0.0), (0.0, 1.0)]).is_err());
+    }
+    #[test]
+    fn content() {
+        let p = Pwl::new(vec![
+            (-2.0, -3.0),
+            (-1.0, -1.0),
+            (0.5, 0.25),
+            (1.0, 1.0),
+            (2.0, 3.0),
+        ])
+        .unwrap();
+        contract::check_content(
+            &p,
+            &[-5.0, -1.5, -0.3, 0.0, 0.4, 1.5, 9.0],
+            &[-7.0, -1.0, -0.5, 0.0, 0.1, 2.0, 11.0],
+        );
+        // A dead zone as a table (flat middle) and a saturating one (flat ends).
+        let dz = Pwl::new(vec![(-2.0, -1.0), (-1.0, 0.0), (1.0, 0.0), (2.0, 1.0)]).unwrap();
+        contract::check_content(
+            &dz,
+            &[-3.0, -1.5, 0.0, 0.5, 1.5, 3.0],
+            &[-2.0, -0.5, 0.0, 0.5, 2.0],
+        );
+        let sat = Pwl::new(vec![(-3.0, -1.0), (-1.0, -1.0), (1.0, 1.0), (3.0, 1.0)]).unwrap();
+        assert_eq!(sat.content(1.5), Some(f64::INFINITY));
+        assert!((sat.content(1.0).unwrap() - 0.5).abs() < 1e-15);
+        let neg = Pwl::new(vec![(-1.0, 2.0), (1.0, -2.0)]).unwrap();
+        assert!(neg.content(0.0).is_none());
     }
 }

@@ -1,6 +1,7 @@
 //! Saturating edge ψ(v) = is·tanh(v/vs): strictly positive and monotone but
 //! bounded (so not input strictly passive, and not onto).
 
+use super::interval::constant;
 use super::*;
 
 #[derive(Debug, Clone)]
@@ -82,6 +83,92 @@ impl EdgeFunction for Tanh {
     fn traits(&self) -> &EdgeTraits {
         &self.traits
     }
+    /// is·vs·(x + ln(1 + e^{−2x}) − ln 2), x = |v|/vs.
+    fn cocontent_iv(&self, v: f64) -> Option<Iv> {
+        if self.is < 0.0 {
+            return None;
+        }
+        if v == 0.0 {
+            return Some(Iv::pt(0.0));
+        }
+        let x = Iv::pt(v.abs()).div(Iv::pt(self.vs));
+        let l = if x.hi < 0.1 {
+            // ln cosh x = x²/2 − x⁴/12 + x⁶/45 − 17x⁸/2520 + …: alternating
+            // with decreasing terms for x < 0.1, so the remainder after x⁶
+            // is below 17x⁸/2520 < x⁸/100.
+            let x2 = x.sqr();
+            let s = x2
+                .scale(0.5)
+                .sub(x2.sqr().div(Iv::pt(12.0)))
+                .add(x2.powi(3).div(Iv::pt(45.0)));
+            let r = x2.powi(4).hi / 100.0;
+            Iv::new((s.lo - r).next_down(), (s.hi + r).next_up())
+        } else {
+            x.add(x.scale(-2.0).exp().ln_1p())
+                .sub(constant(std::f64::consts::LN_2))
+        };
+        Some(l.nonneg().scale(self.is).scale(self.vs))
+    }
+    /// F(μ) = is·vs·½[(1+t)ln(1+t) + (1−t)ln(1−t)], t = |μ|/is: finite up to
+    /// the saturation (is·vs·ln 2 at |μ| = is) and +∞ beyond it.
+    fn content_iv(&self, mu: f64) -> Option<Iv> {
+        if self.is < 0.0 {
+            return None;
+        }
+        let m = mu.abs();
+        if m > self.is || (self.is == 0.0 && m > 0.0) {
+            return Some(Iv::pt(f64::INFINITY));
+        }
+        if m == 0.0 {
+            return Some(Iv::pt(0.0));
+        }
+        let k = Iv::pt(self.is).mul(Iv::pt(self.vs));
+        if m == self.is {
+            return Some(k.mul(constant(std::f64::consts::LN_2)));
+        }
+        // h(t) is increasing on [0, 1]: evaluate at the ends of t's enclosure.
+        let t = Iv::pt(m).div(Iv::pt(self.is));
+        let h = |t: f64| -> Iv {
+            if t >= 1.0 {
+                return constant(std::f64::consts::LN_2);
+            }
+            let t = Iv::pt(t);
+            let one = Iv::pt(1.0);
+            one.add(t)
+                .mul(t.ln_1p())
+                .add(one.sub(t).mul(t.neg().ln_1p()))
+                .scale(0.5)
+        };
+        let r = h(t.lo).hull(h(t.hi.min(1.0)));
+        Some(k.mul(r).nonneg())
+    }
+    /// For v, μ of one sign, |μ| < is: with t = μ/is and δ = v/vs − atanh t,
+    /// the gap is is·vs·(ln(1 + 2 sinh²(δ/2) + t·sinh δ) − t·δ), whose
+    /// rounding error is of order ε·|μ·(v − ψ⁻¹(μ))| rather than ε·|v·μ|.
+    fn fenchel_gap(&self, v: f64, mu: f64) -> Option<Iv> {
+        if self.is <= 0.0 || v == 0.0 || mu == 0.0 || (v > 0.0) != (mu > 0.0) {
+            return power::default_gap(self, v, mu);
+        }
+        let (v, mu) = (v.abs(), mu.abs());
+        let k = Iv::pt(self.is).mul(Iv::pt(self.vs));
+        let a = Iv::pt(v).div(Iv::pt(self.vs));
+        if mu > self.is {
+            return Some(Iv::pt(f64::INFINITY));
+        }
+        if mu == self.is {
+            return Some(k.mul(a.scale(-2.0).exp().ln_1p()).nonneg());
+        }
+        let t = Iv::pt(mu).div(Iv::pt(self.is));
+        let t = Iv::new(t.lo, t.hi.min(1.0));
+        let delta = a.sub(t.atanh());
+        if !delta.is_finite() {
+            return power::default_gap(self, v, mu);
+        }
+        let sh = delta.scale(0.5).sinh();
+        let x = sh.sqr().scale(2.0).add(t.mul(delta.sinh()));
+        let r = x.ln_1p().sub(t.mul(delta));
+        Some(k.mul(r).nonneg())
+    }
     fn ngspice(&self, v: &str) -> String {
         format!("{}*tanh({v}/{})", pnum(self.is), pnum(self.vs))
     }
@@ -102,5 +189,17 @@ mod tests {
             &Tanh::new(2.0, 0.5).unwrap(),
             &[-50.0, -1.0, 0.0, 0.3, 2.0, 400.0],
         );
+    }
+    #[test]
+    fn content() {
+        let t = Tanh::new(2.0, 0.5).unwrap();
+        contract::check_content(
+            &t,
+            &[-50.0, -1.0, 0.0, 0.3, 2.0, 30.0],
+            &[-2.0, -1.5, 0.0, 1e-3, 1.99, 2.0, 2.5],
+        );
+        // Beyond the saturation current the content is +∞; at it, is·vs·ln 2.
+        assert_eq!(t.content(2.0 + 1e-12), Some(f64::INFINITY));
+        assert!((t.content(-2.0).unwrap() - std::f64::consts::LN_2).abs() < 1e-15);
     }
 }
