@@ -67,12 +67,15 @@ pub enum Command {
     },
     /// DC operating point: node potentials, edge tensions and flows, total cocontent.
     #[command(
-        after_help = "Examples:\n  sncircuit op netlists/paper/cocontent.cir\n  sncircuit op --json net.cir"
+        after_help = "Examples:\n  sncircuit op netlists/paper/cocontent.cir\n  sncircuit op --json net.cir\n  sncircuit op --certify netlists/paper/cocontent.cir"
     )]
     Op {
         netlist: PathBuf,
         #[arg(long)]
         json: bool,
+        /// Also print a certificate: bounds on the minimum cocontent from duality (monotone networks; docs/theory.md).
+        #[arg(long)]
+        certify: bool,
         #[command(flatten)]
         tol: Tolerances,
     },
@@ -152,6 +155,9 @@ pub struct SweepArgs {
     /// Print the sweep summary as JSON (on stdout when -o is a file, else on stderr) instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Add columns mu_lo,mu_hi: certified bounds on μ̄ from cocontent duality (monotone networks; docs/theory.md).
+    #[arg(long)]
+    pub certify: bool,
     #[command(flatten)]
     pub tol: Tolerances,
 }
@@ -321,7 +327,12 @@ pub fn run() -> CmdResult {
             output,
             linearize,
         } => cmd::export::run(&netlist, output.as_deref(), linearize, quiet),
-        Command::Op { netlist, json, tol } => cmd::op::run(&netlist, json, &tol, quiet),
+        Command::Op {
+            netlist,
+            json,
+            certify,
+            tol,
+        } => cmd::op::run(&netlist, json, &tol, quiet, certify),
         Command::Dc {
             sweep,
             netlist,

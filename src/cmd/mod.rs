@@ -1,5 +1,6 @@
 //! One module per command.
 
+pub mod certify;
 pub mod check;
 pub mod export;
 pub mod gen;

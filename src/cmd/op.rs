@@ -32,6 +32,8 @@ struct Named<'a> {
     edges: Vec<EdgeOut<'a>>,
     voltage_sources: Vec<(&'a str, f64)>,
     solution: &'a OpSolution,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    certificate: Option<serde_json::Value>,
 }
 
 #[derive(Serialize)]
@@ -62,12 +64,13 @@ pub fn pin_notes(c: &Circuit, sol: &OpSolution) -> String {
     s
 }
 
-pub fn run(path: &Path, json: bool, tol: &Tolerances, quiet: bool) -> CmdResult {
+pub fn run(path: &Path, json: bool, tol: &Tolerances, quiet: bool, certify: bool) -> CmdResult {
     let mut l = load(path, quiet || json)?;
     super::apply_tolerances(&mut l.circuit.options, tol)?;
     let c = &l.circuit;
     let sol = sncircuit_solve::op::operating_point(c, tol.solver.backend())
         .map_err(|e| dc_failure(c, e, "the operating point"))?;
+    let cert = certify.then(|| super::certify::op(c, &sol.potentials));
     if json {
         let n = Named {
             nodes: c
@@ -94,6 +97,7 @@ pub fn run(path: &Path, json: bool, tol: &Tolerances, quiet: bool) -> CmdResult 
                 .map(|(s, i)| (s.name.as_str(), *i))
                 .collect(),
             solution: &sol,
+            certificate: cert.as_ref().map(|k| super::certify::op_json(c, k)),
         };
         let mut t = serde_json::to_string_pretty(&n).expect("serialisable");
         t.push('\n');
@@ -152,5 +156,8 @@ pub fn run(path: &Path, json: bool, tol: &Tolerances, quiet: bool) -> CmdResult 
         }
     }
     o.push_str(&format!("\ntotal cocontent {:.10e}\n", sol.cocontent));
+    if let Some(k) = &cert {
+        o.push_str(&super::certify::op_text(c, k));
+    }
     crate::out::emit(None, o.as_bytes())
 }

@@ -71,15 +71,27 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
             }
         }
     }
+    // --certify records every potential after the requested ones.
+    let user_nodes = record.len();
+    if a.certify {
+        record.extend(0..c.nodes.len());
+    }
     let spec = SweepSpec {
         param: SweepParam::VSource(src),
         values,
         record: record.clone(),
     };
     let r = sweep(&c, &spec, a.tol.solver.backend()).map_err(|e| dc_failure(&c, e, "the sweep"))?;
+    let cert = a
+        .certify
+        .then(|| super::certify::sweep(&c, src, &r.points, user_nodes));
+    let bounds = cert.as_ref().and_then(|b| b.as_ref().ok());
     let folded = !r.folds.is_empty();
     let mut csv = csv::Writer::from_writer(Vec::new());
     let mut head = vec!["zeta".to_string(), "mu".to_string()];
+    if bounds.is_some() {
+        head.extend(["mu_lo".to_string(), "mu_hi".to_string()]);
+    }
     head.extend(
         a.nodes
             .iter()
@@ -89,9 +101,12 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
         head.push("branch".into());
     }
     csv.write_record(&head).expect("in-memory");
-    for p in &r.points {
+    for (k, p) in r.points.iter().enumerate() {
         let mut row = vec![num(p.value), num(p.response)];
-        row.extend(p.recorded.iter().map(|v| num(*v)));
+        if let Some(b) = bounds {
+            row.extend([num(b[k].lo), num(b[k].hi)]);
+        }
+        row.extend(p.recorded[..user_nodes].iter().map(|v| num(*v)));
         if folded {
             row.push(p.branch.to_string());
         }
@@ -100,6 +115,22 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
     let bytes = csv.into_inner().expect("in-memory");
     let mut msg = summary(&r, &format!("sweep of V({},{})", a.p, a.q));
     msg.push_str(&pin_notes(&c, &r.first));
+    match &cert {
+        Some(Ok(b)) => {
+            let (med, max) = super::certify::widths(&r.points, b);
+            let _ = writeln!(
+                msg,
+                "certified: mu_lo ≤ μ̄ ≤ mu_hi at every point (cocontent duality); relative width median {med:.2e}, max {max:.2e}"
+            );
+        }
+        Some(Err(e)) => {
+            let _ = writeln!(
+                msg,
+                "warning: no certificate: {e}; columns mu_lo,mu_hi not written"
+            );
+        }
+        None => {}
+    }
     if folded {
         let _ = writeln!(
             msg,
@@ -175,6 +206,18 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
             })).collect::<Vec<_>>(),
             "first_point": r.first,
         });
+        let mut j = j;
+        if let Some(k) = &cert {
+            j["certificate"] = match k {
+                Ok(b) => {
+                    let (med, max) = super::certify::widths(&r.points, b);
+                    serde_json::json!({"available": true, "median_relative_width": med, "max_relative_width": max})
+                }
+                Err(e) => {
+                    serde_json::json!({"available": false, "edge": e.edge, "reason": e.to_string()})
+                }
+            };
+        }
         let text = format!(
             "{}\n",
             serde_json::to_string_pretty(&j).expect("serialisable")

@@ -3,6 +3,8 @@
 //! signed structure of a network (which edges are strictly positive, and
 //! whether the strictly positive edges span the graph).
 
+pub mod certify;
+
 use sncircuit_model::{Circuit, Term};
 use std::collections::BinaryHeap;
 

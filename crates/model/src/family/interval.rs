@@ -34,6 +34,46 @@ fn down(x: f64) -> f64 {
     }
 }
 
+/// The rounding error of a + b (Knuth's TwoSum): s + err = a + b exactly.
+fn two_sum_err(a: f64, b: f64, s: f64) -> f64 {
+    let bb = s - a;
+    (a - (s - bb)) + (b - bb)
+}
+
+/// A float ≥ a + b (exact), as tight as the sign of the rounding error allows.
+fn sum_up(a: f64, b: f64) -> f64 {
+    let s = a + b;
+    if !s.is_finite() {
+        return if s.is_nan() && (a == f64::INFINITY || b == f64::INFINITY) {
+            f64::INFINITY
+        } else {
+            s
+        };
+    }
+    if two_sum_err(a, b, s) > 0.0 {
+        up(s)
+    } else {
+        s
+    }
+}
+
+/// A float ≤ a + b (exact).
+fn sum_down(a: f64, b: f64) -> f64 {
+    let s = a + b;
+    if !s.is_finite() {
+        return if s.is_nan() && (a == f64::NEG_INFINITY || b == f64::NEG_INFINITY) {
+            f64::NEG_INFINITY
+        } else {
+            s
+        };
+    }
+    if two_sum_err(a, b, s) < 0.0 {
+        down(s)
+    } else {
+        s
+    }
+}
+
 fn up_n(mut x: f64, n: u32) -> f64 {
     for _ in 0..n {
         x = up(x);
@@ -48,6 +88,9 @@ fn down_n(mut x: f64, n: u32) -> f64 {
     x
 }
 
+// Named methods rather than operator traits: every operation rounds
+// outward, and that should be visible at the call site.
+#[allow(clippy::should_implement_trait)]
 impl Iv {
     /// The exact float `x` as a point interval.
     pub fn pt(x: f64) -> Iv {
@@ -100,10 +143,10 @@ impl Iv {
         self.hi < 0.0
     }
     pub fn add(self, o: Iv) -> Iv {
-        Iv::new(down(self.lo + o.lo), up(self.hi + o.hi))
+        Iv::new(sum_down(self.lo, o.lo), sum_up(self.hi, o.hi))
     }
     pub fn sub(self, o: Iv) -> Iv {
-        Iv::new(down(self.lo - o.hi), up(self.hi - o.lo))
+        Iv::new(sum_down(self.lo, -o.hi), sum_up(self.hi, -o.lo))
     }
     pub fn neg(self) -> Iv {
         Iv::new(-self.hi, -self.lo)
@@ -120,6 +163,18 @@ impl Iv {
         let c = c.map(|x| if x.is_nan() { 0.0 } else { x });
         let lo = c.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = c.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if self.lo == self.hi && o.lo == o.hi && lo.is_finite() {
+            // A product of two floats: its rounding error is exactly
+            // fma(a, b, −p), so the enclosure is one-sided or a point.
+            let e = self.lo.mul_add(o.lo, -lo);
+            return if e == 0.0 {
+                Iv::pt(lo)
+            } else if e > 0.0 {
+                Iv::new(lo, up(lo))
+            } else {
+                Iv::new(down(lo), lo)
+            };
+        }
         Iv::new(down(lo), up(hi))
     }
     /// Multiplication by an exact float.
@@ -265,7 +320,12 @@ mod tests {
         // the two floats must contain their exactly computed sum, which lies
         // strictly between the neighbours of the rounded result.
         let s = Iv::pt(0.1).add(Iv::pt(0.2));
-        assert!(s.lo < 0.1 + 0.2 && 0.1 + 0.2 < s.hi);
+        assert!(s.lo <= 0.1 + 0.2 && 0.1 + 0.2 <= s.hi && s.lo < s.hi);
+        // Exact sums and products stay points.
+        assert_eq!(Iv::pt(0.5).add(Iv::pt(0.25)), Iv::pt(0.75));
+        assert_eq!(Iv::pt(3.0).mul(Iv::pt(-7.0)), Iv::pt(-21.0));
+        let p = Iv::pt(0.1).mul(Iv::pt(0.1));
+        assert!(p.lo < p.hi && p.width() <= 2.0 * f64::EPSILON * 0.01);
         // (1/3)·3 encloses 1.
         let t = Iv::pt(1.0).div(Iv::pt(3.0)).scale(3.0);
         assert!(t.contains(1.0));

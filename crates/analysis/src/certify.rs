@@ -1,0 +1,580 @@
+//! Certificates for DC answers of monotone networks (docs/theory.md,
+//! "Certificates").
+//!
+//! When every edge is monotone non-decreasing, the operating point minimises
+//! the total cocontent P(y) = Σ G_k(v_k) + Σ_I I·(y₊ − y₋) over the
+//! potentials that satisfy the voltage sources (the paper's Lemma 2). Weak
+//! duality with the contents F_k = G_k* gives, for any edge flows μ and
+//! voltage-source currents j that satisfy KCL exactly,
+//!
+//! ```text
+//!   D(μ, j) = Σ_V V·j − Σ F_k(μ_k)  ≤  P*  ≤  P(y),
+//!   P(y) − D(μ, j) = Σ_k [G_k(v_k) + F_k(μ_k) − v_k·μ_k]      (Tellegen)
+//! ```
+//!
+//! and each bracket (a Fenchel–Young gap) is ≥ 0 and computable without
+//! cancellation. The certificate is computed from the solver's potentials
+//! alone — nothing of the solver is trusted: the potentials are made exactly
+//! feasible (a group of nodes joined by voltage sources is its root's float
+//! plus the exact source offsets), flows are ψ(v) on the edges off a spanning
+//! forest and exactly what KCL demands on the forest (enclosed in intervals),
+//! and every sum is evaluated in outward-rounded interval arithmetic.
+//!
+//! For a sweep source σ (Algorithm 1) the equivalent cocontent
+//! Ḡ(ζ) = min P is convex with subgradient μ̄ = j_σ, so for any h > 0 and any
+//! direction t of potentials with t₊ − t₋ = 1 across σ (0 across the others):
+//!
+//! ```text
+//!   μ̄* ≤ j_σ + Σ_k FY_k(v_k + h·d_k, μ_k)/h,   μ̄* ≥ j_σ − Σ_k FY_k(v_k − h·d_k, μ_k)/h
+//! ```
+//!
+//! with d = Eᵀt. The width is ≈ 2·gap/h + h·Ḡ'' (Ḡ'' = Σ ψ'_k d_k² for the
+//! exact tangent), smallest at h = √(2·gap/Ḡ'').
+
+use sncircuit_model::family::interval::Iv;
+use sncircuit_model::family::Family;
+use sncircuit_model::{Circuit, Term};
+
+/// Why a network (or a state) has no certificate.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct NoCertificate {
+    /// The edge that prevents it, when one does.
+    pub edge: Option<String>,
+    pub reason: String,
+}
+
+impl std::fmt::Display for NoCertificate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.edge {
+            Some(e) => write!(f, "edge `{e}` {}", self.reason),
+            None => write!(f, "{}", self.reason),
+        }
+    }
+}
+
+/// The certificate of an operating point.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct OpCertificate {
+    /// Upper bound of P(y) at the (exactly feasible) computed potentials.
+    pub primal: f64,
+    /// Lower bound of D(μ, j) at the KCL-exact flows.
+    pub dual: f64,
+    /// Upper bound of the duality gap P(y) − D(μ, j) = Σ FY_k.
+    pub gap: f64,
+    /// The certified interval [lower, upper] ∋ P* (= min P): lower = the
+    /// dual bound, upper = the primal bound.
+    pub lower: f64,
+    pub upper: f64,
+    /// max |μ_k − ψ_k(v_k)| over the forest edges: how far the computed
+    /// state is from KCL (A).
+    pub kcl_correction: f64,
+    /// Per edge, a bound on |v_k − v_k*| (V) when ψ_k' ≥ m_k > 0 everywhere
+    /// (Σ m_k (v_k − v_k*)² ≤ 2·gap), else None.
+    pub tension_error: Vec<Option<f64>>,
+    /// Per edge, a bound on |μ_k − μ_k*| (A) for the KCL-exact flows when
+    /// ψ_k' ≤ M_k everywhere (Σ (μ_k − μ_k*)²/M_k ≤ 2·gap), else None.
+    pub flow_error: Vec<Option<f64>>,
+    /// The KCL-exact flows used (midpoints of their enclosures).
+    pub flows: Vec<f64>,
+}
+
+/// Certified bounds on the flow into a sweep source at one point.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct FlowBounds {
+    pub lo: f64,
+    pub hi: f64,
+    /// The step h used.
+    pub h: f64,
+    /// Upper bound of the duality gap at the point.
+    pub gap: f64,
+}
+
+/// The feasibility structure of a circuit, built once and reused.
+pub struct Certifier<'c> {
+    c: &'c Circuit,
+    n: usize,
+    /// Per node (and ground = n): its group index.
+    group: Vec<usize>,
+    /// Per group: its root node (n for the ground group).
+    root: Vec<usize>,
+    ground_group: usize,
+    /// Per node: the offset terms (source, sign) from its group root.
+    offsets: Vec<Vec<(usize, f64)>>,
+    /// Voltage-source trees (source, child, parent, child is +) in BFS order.
+    src_tree: Vec<(usize, usize, usize, bool)>,
+    /// Per edge: (group of a, group of b).
+    edge_groups: Vec<(usize, usize)>,
+    /// Slope bounds (m, M) per edge for the error bounds.
+    slopes: Vec<(f64, f64)>,
+}
+
+fn node_of(t: Term, n: usize) -> usize {
+    t.node().unwrap_or(n)
+}
+
+/// Global slope bounds inf ψ' and sup ψ' from the closed forms.
+fn slope_bounds(f: &dyn sncircuit_model::family::EdgeFunction) -> (f64, f64) {
+    let p: Vec<f64> = f.params().iter().map(|x| x.1).collect();
+    match f.family() {
+        Family::Linear => (p[0], p[0]),
+        Family::Power if p[1] == 1.0 => (p[0], p[0]),
+        Family::DeadZone if p[1] == 0.0 => (p[0], p[0]),
+        Family::DeadZone => (0.0, p[0]),
+        Family::Tanh => (0.0, p[0] / p[1]),
+        _ => (0.0, f64::INFINITY),
+    }
+}
+
+impl<'c> Certifier<'c> {
+    /// Checks that every edge is within the theory and builds the groups.
+    pub fn new(c: &'c Circuit) -> Result<Certifier<'c>, NoCertificate> {
+        for e in &c.edges {
+            let t = e.func.traits();
+            let reason = if !t.monotone {
+                Some(format!(
+                    "({}, {}) is not monotone non-decreasing: the operating point is then not the minimum of a convex cocontent, so no bound follows",
+                    e.func.describe(),
+                    t.sign.name()
+                ))
+            } else if e.func.family() == Family::Expr {
+                Some(format!(
+                    "({}) is an expression whose monotonicity is only sampled, not established",
+                    e.func.describe()
+                ))
+            } else if e.func.content(0.0).is_none() {
+                Some(format!(
+                    "({}) has no closed-form content",
+                    e.func.describe()
+                ))
+            } else {
+                None
+            };
+            if let Some(reason) = reason {
+                return Err(NoCertificate {
+                    edge: Some(e.name.clone()),
+                    reason,
+                });
+            }
+        }
+        let n = c.nodes.len();
+        // Union-find over voltage sources.
+        let mut parent: Vec<usize> = (0..=n).collect();
+        fn find(p: &mut [usize], mut x: usize) -> usize {
+            while p[x] != x {
+                p[x] = p[p[x]];
+                x = p[x];
+            }
+            x
+        }
+        let mut adj: Vec<Vec<(usize, usize, bool)>> = vec![Vec::new(); n + 1];
+        for (s, src) in c.vsources.iter().enumerate() {
+            let (a, b) = (node_of(src.pos, n), node_of(src.neg, n));
+            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+            if ra == rb {
+                return Err(NoCertificate {
+                    edge: None,
+                    reason: format!("voltage source {} closes a loop of sources", src.name),
+                });
+            }
+            parent[ra] = rb;
+            adj[a].push((b, s, true));
+            adj[b].push((a, s, false));
+        }
+        // Groups: BFS from ground, then from each unvisited node.
+        let mut group = vec![usize::MAX; n + 1];
+        let mut root = Vec::new();
+        let mut offsets: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n + 1];
+        let mut src_tree = Vec::new();
+        let order: Vec<usize> = std::iter::once(n).chain(0..n).collect();
+        for &r in &order {
+            if group[r] != usize::MAX {
+                continue;
+            }
+            let g = root.len();
+            root.push(r);
+            group[r] = g;
+            let mut queue = std::collections::VecDeque::from([r]);
+            while let Some(u) = queue.pop_front() {
+                for &(v, s, u_is_pos) in &adj[u] {
+                    if group[v] != usize::MAX {
+                        continue;
+                    }
+                    group[v] = g;
+                    let mut t = offsets[u].clone();
+                    t.push((s, if u_is_pos { -1.0 } else { 1.0 }));
+                    offsets[v] = t;
+                    src_tree.push((s, v, u, !u_is_pos));
+                    queue.push_back(v);
+                }
+            }
+        }
+        let edge_groups = c
+            .edges
+            .iter()
+            .map(|e| (group[node_of(e.a, n)], group[node_of(e.b, n)]))
+            .collect();
+        let slopes = c.edges.iter().map(|e| slope_bounds(&*e.func)).collect();
+        Ok(Certifier {
+            c,
+            n,
+            group,
+            root,
+            ground_group: 0,
+            offsets,
+            src_tree,
+            edge_groups,
+            slopes,
+        })
+    }
+
+    /// The exactly feasible potential of node i (ground: n) enclosed, from
+    /// the float potential of its group root and the exact source offsets
+    /// `vals`.
+    fn potential(&self, y: &[f64], i: usize, vals: &[f64]) -> Iv {
+        let g = self.group[i];
+        let r = self.root[g];
+        let mut p = if r == self.n {
+            Iv::pt(0.0)
+        } else {
+            Iv::pt(y[r])
+        };
+        for &(s, sg) in &self.offsets[i] {
+            p = p.add(Iv::pt(vals[s]).scale(sg));
+        }
+        p
+    }
+
+    fn tensions(&self, y: &[f64], vals: &[f64]) -> Vec<Iv> {
+        let pot: Vec<Iv> = (0..=self.n).map(|i| self.potential(y, i, vals)).collect();
+        self.c
+            .edges
+            .iter()
+            .map(|e| pot[node_of(e.a, self.n)].sub(pot[node_of(e.b, self.n)]))
+            .collect()
+    }
+
+    /// KCL-exact flows: ψ(v) off a maximum-slope spanning forest of the
+    /// groups, and on the forest what KCL forces (enclosed). Returns the
+    /// flows and the voltage-source currents.
+    fn exact_flows(&self, v: &[Iv]) -> Result<(Vec<Iv>, Vec<Iv>, f64), NoCertificate> {
+        let c = self.c;
+        let m = c.edges.len();
+        let ng = self.root.len();
+        let mut mu = vec![Iv::pt(0.0); m];
+        let mut weight = vec![0.0f64; m];
+        for (k, e) in c.edges.iter().enumerate() {
+            let (i, d) = e.func.eval_slope(v[k].mid());
+            if !i.is_finite() {
+                return Err(NoCertificate {
+                    edge: Some(e.name.clone()),
+                    reason: format!("has a current that is not finite at {:e} V", v[k].mid()),
+                });
+            }
+            mu[k] = Iv::pt(i);
+            weight[k] = if d.is_nan() { 0.0 } else { d };
+        }
+        // Kruskal, heaviest slope first: KCL corrections land where they
+        // cost least (a gap of δ²/(2ψ')).
+        let mut order: Vec<usize> = (0..m)
+            .filter(|&k| self.edge_groups[k].0 != self.edge_groups[k].1)
+            .collect();
+        order.sort_by(|&a, &b| weight[b].total_cmp(&weight[a]).then(a.cmp(&b)));
+        let mut uf: Vec<usize> = (0..ng).collect();
+        fn find(p: &mut [usize], mut x: usize) -> usize {
+            while p[x] != x {
+                p[x] = p[p[x]];
+                x = p[x];
+            }
+            x
+        }
+        let mut tree_adj: Vec<Vec<(usize, usize)>> = vec![Vec::new(); ng];
+        let mut in_tree = vec![false; m];
+        for &k in &order {
+            let (a, b) = self.edge_groups[k];
+            let (ra, rb) = (find(&mut uf, a), find(&mut uf, b));
+            if ra != rb {
+                // Keep the ground group a root.
+                if rb == self.ground_group {
+                    uf[ra] = rb;
+                } else {
+                    uf[rb] = ra;
+                }
+                in_tree[k] = true;
+                tree_adj[a].push((b, k));
+                tree_adj[b].push((a, k));
+            }
+        }
+        // Current-source injections per group (current leaving the group).
+        let mut inj = vec![Iv::pt(0.0); ng];
+        for s in &c.isources {
+            let (p, q) = (
+                self.group[node_of(s.pos, self.n)],
+                self.group[node_of(s.neg, self.n)],
+            );
+            inj[p] = inj[p].add(Iv::pt(s.value));
+            inj[q] = inj[q].sub(Iv::pt(s.value));
+        }
+        // A floating component must receive no net injection, exactly.
+        let comp: Vec<usize> = (0..ng).map(|g| find(&mut uf, g)).collect();
+        let ground_comp = comp[self.ground_group];
+        for s in &c.isources {
+            let (p, q) = (
+                self.group[node_of(s.pos, self.n)],
+                self.group[node_of(s.neg, self.n)],
+            );
+            if comp[p] != comp[q] && (comp[p] != ground_comp || comp[q] != ground_comp) {
+                return Err(NoCertificate {
+                    edge: None,
+                    reason: format!(
+                        "current source {} drives a component with no DC path to ground",
+                        s.name
+                    ),
+                });
+            }
+        }
+        // BFS over the forest from each root, then leaves first.
+        let mut seen = vec![false; ng];
+        let mut bfs: Vec<(usize, usize)> = Vec::with_capacity(ng); // (group, parent edge)
+        let roots: Vec<usize> = std::iter::once(self.ground_group).chain(0..ng).collect();
+        for &r in &roots {
+            if seen[r] {
+                continue;
+            }
+            seen[r] = true;
+            bfs.push((r, usize::MAX));
+            let mut head = bfs.len() - 1;
+            while head < bfs.len() {
+                let (u, _) = bfs[head];
+                head += 1;
+                for &(w, k) in &tree_adj[u] {
+                    if !seen[w] {
+                        seen[w] = true;
+                        bfs.push((w, k));
+                    }
+                }
+            }
+        }
+        // Net current leaving each group through non-forest edges + sources.
+        let mut out = inj;
+        for k in 0..m {
+            if in_tree[k] {
+                continue;
+            }
+            let (a, b) = self.edge_groups[k];
+            if a != b {
+                out[a] = out[a].add(mu[k]);
+                out[b] = out[b].sub(mu[k]);
+            }
+        }
+        let mut correction = 0.0f64;
+        for &(g, k) in bfs.iter().rev() {
+            if k == usize::MAX {
+                continue;
+            }
+            let (a, b) = self.edge_groups[k];
+            // KCL at g: out[g] ± μ_k = 0.
+            let new = if a == g { out[g].neg() } else { out[g] };
+            correction = correction.max((new.mid() - mu[k].mid()).abs());
+            mu[k] = new;
+            out[a] = out[a].add(new);
+            out[b] = out[b].sub(new);
+        }
+        // Voltage-source currents from the node imbalances.
+        let mut imb = vec![Iv::pt(0.0); self.n + 1];
+        for (k, e) in c.edges.iter().enumerate() {
+            let (a, b) = (node_of(e.a, self.n), node_of(e.b, self.n));
+            imb[a] = imb[a].add(mu[k]);
+            imb[b] = imb[b].sub(mu[k]);
+        }
+        for s in &c.isources {
+            let (a, b) = (node_of(s.pos, self.n), node_of(s.neg, self.n));
+            imb[a] = imb[a].add(Iv::pt(s.value));
+            imb[b] = imb[b].sub(Iv::pt(s.value));
+        }
+        let mut j = vec![Iv::pt(0.0); c.vsources.len()];
+        for &(s, child, par, child_is_pos) in self.src_tree.iter().rev() {
+            let need = imb[child];
+            j[s] = if child_is_pos { need } else { need.neg() };
+            imb[par] = imb[par].add(need);
+        }
+        Ok((mu, j, correction))
+    }
+
+    /// Upper bound of Σ FY_k over the boxes v_k × μ_k: FY is convex in each
+    /// argument, so its maximum over a box is at a corner.
+    fn gap_sum(&self, v: &[Iv], mu: &[Iv]) -> Iv {
+        let mut acc = Iv::pt(0.0);
+        for (k, e) in self.c.edges.iter().enumerate() {
+            let mut hi = 0.0f64;
+            let mut lo = f64::INFINITY;
+            let vs: &[f64] = if v[k].lo == v[k].hi {
+                &[v[k].lo]
+            } else {
+                &[v[k].lo, v[k].hi]
+            };
+            let ms: &[f64] = if mu[k].lo == mu[k].hi {
+                &[mu[k].lo]
+            } else {
+                &[mu[k].lo, mu[k].hi]
+            };
+            for &a in vs {
+                for &b in ms {
+                    let g = e.func.fenchel_gap(a, b).unwrap_or(Iv::pt(f64::INFINITY));
+                    hi = hi.max(g.sup());
+                    lo = lo.min(g.inf().max(0.0));
+                }
+            }
+            acc = acc.add(Iv::new(lo, hi));
+        }
+        acc
+    }
+
+    /// The certificate of an operating point with node potentials `y`.
+    pub fn op(&self, y: &[f64]) -> Result<OpCertificate, NoCertificate> {
+        let c = self.c;
+        let vals: Vec<f64> = c.vsources.iter().map(|s| s.value).collect();
+        let v = self.tensions(y, &vals);
+        let (mu, j, correction) = self.exact_flows(&v)?;
+        let gap = self.gap_sum(&v, &mu);
+        // P(y): G is convex, so its maximum over v's box is at an end.
+        let mut p = Iv::pt(0.0);
+        for (k, e) in c.edges.iter().enumerate() {
+            let g1 = e.func.cocontent_iv(v[k].lo).expect("checked");
+            let g2 = e.func.cocontent_iv(v[k].hi).expect("checked");
+            p = p.add(Iv::new(g1.lo.min(g2.lo), g1.hi.max(g2.hi)));
+        }
+        for s in &c.isources {
+            let a = self.potential(y, node_of(s.pos, self.n), &vals);
+            let b = self.potential(y, node_of(s.neg, self.n), &vals);
+            p = p.add(a.sub(b).scale(s.value));
+        }
+        // D(μ, j): F is convex, so its maximum over μ's box is at an end.
+        let mut d = Iv::pt(0.0);
+        for (s, js) in j.iter().enumerate() {
+            d = d.add(js.scale(c.vsources[s].value));
+        }
+        for (k, e) in c.edges.iter().enumerate() {
+            let f1 = e.func.content_iv(mu[k].lo).expect("checked");
+            let f2 = e.func.content_iv(mu[k].hi).expect("checked");
+            d = d.sub(Iv::new(f1.lo.min(f2.lo), f1.hi.max(f2.hi)));
+        }
+        let g = gap.sup();
+        let tension_error = self
+            .slopes
+            .iter()
+            .map(|&(lo, _)| (lo > 0.0).then(|| (2.0 * g / lo).sqrt() * (1.0 + 1e-12)))
+            .collect();
+        let flow_error = self
+            .slopes
+            .iter()
+            .zip(&mu)
+            .map(|(&(_, hi), m)| {
+                hi.is_finite()
+                    .then(|| (2.0 * g * hi).sqrt() * (1.0 + 1e-12) + 0.5 * m.width())
+            })
+            .collect();
+        Ok(OpCertificate {
+            primal: p.sup(),
+            dual: d.inf(),
+            gap: g,
+            lower: d.inf(),
+            upper: p.sup(),
+            kcl_correction: correction,
+            tension_error,
+            flow_error,
+            flows: mu.iter().map(|m| m.mid()).collect(),
+        })
+    }
+
+    /// Certified bounds on the current delivered by voltage source `sweep`
+    /// (its + terminal into the network) when its value is `value`, at
+    /// potentials `y`, with `t` the
+    /// derivative of the potentials with respect to that source's value
+    /// (any approximation: only the width depends on it).
+    pub fn sweep_point(
+        &self,
+        sweep: usize,
+        value: f64,
+        y: &[f64],
+        t: &[f64],
+    ) -> Result<FlowBounds, NoCertificate> {
+        let c = self.c;
+        let mut vals: Vec<f64> = c.vsources.iter().map(|s| s.value).collect();
+        vals[sweep] = value;
+        let v = self.tensions(y, &vals);
+        let (mu, j, _) = self.exact_flows(&v)?;
+        let jb = j[sweep];
+        // d = Eᵀt with t exactly feasible: the group roots move by t(root),
+        // the nodes offset by the sweep source by ±1 on top.
+        let dpot: Vec<Iv> = (0..=self.n)
+            .map(|i| {
+                let r = self.root[self.group[i]];
+                let mut p = if r == self.n {
+                    Iv::pt(0.0)
+                } else {
+                    Iv::pt(t[r])
+                };
+                for &(s, sg) in &self.offsets[i] {
+                    if s == sweep {
+                        p = p.add(Iv::pt(sg));
+                    }
+                }
+                p
+            })
+            .collect();
+        let d: Vec<Iv> = c
+            .edges
+            .iter()
+            .map(|e| dpot[node_of(e.a, self.n)].sub(dpot[node_of(e.b, self.n)]))
+            .collect();
+        // The step: the gap and curvature estimated at the midpoints.
+        let mut gap0 = 0.0;
+        let mut curv = 0.0;
+        for (k, e) in c.edges.iter().enumerate() {
+            gap0 += e
+                .func
+                .fenchel_gap(v[k].mid(), mu[k].mid())
+                .map(|g| g.mid())
+                .unwrap_or(f64::INFINITY);
+            let (_, s) = e.func.eval_slope(v[k].mid());
+            let dk = d[k].mid();
+            if dk != 0.0 {
+                curv += s * dk * dk;
+            }
+        }
+        let scale = y.iter().fold(1.0f64, |a, b| a.max(b.abs()));
+        let floor = 1e-14 * scale;
+        let mut h = if curv > 0.0 && curv.is_finite() && gap0.is_finite() {
+            (2.0 * gap0 / curv).sqrt()
+        } else {
+            1e-7 * scale
+        };
+        // (NaN fails the comparison and takes the floor too)
+        if h.is_nan() || h < floor {
+            h = floor;
+        }
+        let bound = |sign: f64| -> Iv {
+            let hv = Iv::pt(h).scale(sign);
+            let vp: Vec<Iv> = v
+                .iter()
+                .zip(&d)
+                .map(|(vk, dk)| vk.add(dk.mul(hv)))
+                .collect();
+            self.gap_sum(&vp, &mu).div(Iv::pt(h))
+        };
+        let up = bound(1.0);
+        let dn = bound(-1.0);
+        if std::env::var_os("SNCIRCUIT_CERT_DEBUG").is_some() {
+            eprintln!("j {jb:?} gap0 {gap0:e} curv {curv:e} h {h:e} up {up:?} dn {dn:?}");
+            for k in 0..v.len() {
+                eprintln!("  edge {k}: v {:?} d {:?} mu {:?}", v[k], d[k], mu[k]);
+            }
+        }
+        Ok(FlowBounds {
+            lo: jb.sub(Iv::pt(dn.sup())).inf(),
+            hi: jb.add(Iv::pt(up.sup())).sup(),
+            h,
+            gap: self.gap_sum(&v, &mu).sup(),
+        })
+    }
+}
