@@ -310,6 +310,19 @@ impl Iv {
     }
 }
 
+/// The enclosure of an exact real constant given by its nearest float `c`.
+pub fn constant(c: f64) -> Iv {
+    Iv::new(c.next_down(), c.next_up())
+}
+
+/// x^p for x ≥ 0 and an interval exponent p > 0 (x^p is monotone in x, and
+/// in p on each side of x = 1, so the corners bound it).
+pub fn pow_iv(x: Iv, p: Iv) -> Iv {
+    let a = x.powf_pos(p.lo);
+    let b = x.powf_pos(p.hi);
+    a.hull(b)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -337,17 +350,4 @@ mod tests {
         assert!(Iv::pt(0.5).atanh().contains(0.5f64.atanh()));
         assert_eq!(Iv::pt(1.0).atanh().hi, f64::INFINITY);
     }
-}
-
-/// The enclosure of an exact real constant given by its nearest float `c`.
-pub fn constant(c: f64) -> Iv {
-    Iv::new(c.next_down(), c.next_up())
-}
-
-/// x^p for x ≥ 0 and an interval exponent p > 0 (x^p is monotone in x, and
-/// in p on each side of x = 1, so the corners bound it).
-pub fn pow_iv(x: Iv, p: Iv) -> Iv {
-    let a = x.powf_pos(p.lo);
-    let b = x.powf_pos(p.hi);
-    a.hull(b)
 }
