@@ -316,18 +316,28 @@ impl<'c> Certifier<'c> {
         }
         // A floating component must receive no net injection, exactly.
         let comp: Vec<usize> = (0..ng).map(|g| find(&mut uf, g)).collect();
+        // (Its root's KCL equation is then implied by the others.) The net
+        // injection is summed in intervals: exact sums of floats stay points.
         let ground_comp = comp[self.ground_group];
+        let mut net = vec![Iv::pt(0.0); ng];
         for s in &c.isources {
             let (p, q) = (
                 self.group[node_of(s.pos, self.n)],
                 self.group[node_of(s.neg, self.n)],
             );
-            if comp[p] != comp[q] && (comp[p] != ground_comp || comp[q] != ground_comp) {
+            if comp[p] != comp[q] {
+                net[comp[p]] = net[comp[p]].sub(Iv::pt(s.value));
+                net[comp[q]] = net[comp[q]].add(Iv::pt(s.value));
+            }
+        }
+        for (g, x) in net.iter().enumerate() {
+            if g != ground_comp && *x != Iv::pt(0.0) {
+                let node = self.root[g];
                 return Err(NoCertificate {
                     edge: None,
                     reason: format!(
-                        "current source {} drives a component with no DC path to ground",
-                        s.name
+                        "the current sources into the component of node {} (no DC path to ground) do not sum to exactly 0 A",
+                        self.c.nodes.get(node).map(|n| n.name.as_str()).unwrap_or("0")
                     ),
                 });
             }
