@@ -85,8 +85,9 @@ pub struct FlowBounds {
     pub hi: f64,
     /// The step h used.
     pub h: f64,
-    /// Upper bound of the duality gap at the point.
-    pub gap: f64,
+    /// The duality gap at the point, estimated at the midpoints (it
+    /// chooses h; the bounds do not depend on its accuracy).
+    pub gap_estimate: f64,
 }
 
 /// The feasibility structure of a circuit, built once and reused.
@@ -256,12 +257,17 @@ impl<'c> Certifier<'c> {
     /// KCL-exact flows: ψ(v) off a maximum-slope spanning forest of the
     /// groups, and on the forest what KCL forces (enclosed). Returns the
     /// flows and the voltage-source currents.
-    fn exact_flows(&self, v: &[Iv]) -> Result<(Vec<Iv>, Vec<Iv>, f64), NoCertificate> {
+    #[allow(clippy::type_complexity)]
+    fn exact_flows(
+        &self,
+        v: &[Iv],
+    ) -> Result<(Vec<Iv>, Vec<Iv>, f64, Vec<(f64, f64)>), NoCertificate> {
         let c = self.c;
         let m = c.edges.len();
         let ng = self.root.len();
         let mut mu = vec![Iv::pt(0.0); m];
         let mut weight = vec![0.0f64; m];
+        let mut at_v = vec![(0.0f64, 0.0f64); m];
         for (k, e) in c.edges.iter().enumerate() {
             let (i, d) = e.func.eval_slope(v[k].mid());
             if !i.is_finite() {
@@ -271,6 +277,7 @@ impl<'c> Certifier<'c> {
                 });
             }
             mu[k] = Iv::pt(i);
+            at_v[k] = (i, d);
             weight[k] = if d.is_nan() { 0.0 } else { d };
         }
         // Kruskal, heaviest slope first: KCL corrections land where they
@@ -407,7 +414,7 @@ impl<'c> Certifier<'c> {
             j[s] = if child_is_pos { need } else { need.neg() };
             imb[par] = imb[par].add(need);
         }
-        Ok((mu, j, correction))
+        Ok((mu, j, correction, at_v))
     }
 
     /// Upper bound of Σ FY_k over the boxes v_k × μ_k: FY is convex in each
@@ -417,16 +424,26 @@ impl<'c> Certifier<'c> {
         for (k, e) in self.c.edges.iter().enumerate() {
             let mut hi = 0.0f64;
             let mut lo = f64::INFINITY;
-            let vs: &[f64] = if v[k].lo == v[k].hi {
-                &[v[k].lo]
+            // Where ψ stays on one side of μ over the whole box, FY is
+            // monotone in each argument there and one corner is the
+            // maximum: μ > ψ(v) everywhere makes FY decreasing in v and
+            // increasing in μ. The test allows 8 ulps of error in ψ.
+            let (p_lo, p_hi) = (e.func.eval(v[k].lo), e.func.eval(v[k].hi));
+            let marg = |x: f64| 8.0 * f64::EPSILON * x.abs();
+            let (vl, vh, ml, mh) = (v[k].lo, v[k].hi, mu[k].lo, mu[k].hi);
+            let (vv, mm): ([f64; 2], [f64; 2]);
+            let (nv, nm);
+            if p_hi + marg(p_hi) < ml {
+                (vv, mm, nv, nm) = ([vl, vl], [mh, mh], 1, 1);
+            } else if p_lo - marg(p_lo) > mh {
+                (vv, mm, nv, nm) = ([vh, vh], [ml, ml], 1, 1);
             } else {
-                &[v[k].lo, v[k].hi]
-            };
-            let ms: &[f64] = if mu[k].lo == mu[k].hi {
-                &[mu[k].lo]
-            } else {
-                &[mu[k].lo, mu[k].hi]
-            };
+                vv = [vl, vh];
+                mm = [ml, mh];
+                nv = if vl == vh { 1 } else { 2 };
+                nm = if ml == mh { 1 } else { 2 };
+            }
+            let (vs, ms) = (&vv[..nv], &mm[..nm]);
             for &a in vs {
                 for &b in ms {
                     let g = e.func.fenchel_gap(a, b).unwrap_or(Iv::pt(f64::INFINITY));
@@ -444,7 +461,7 @@ impl<'c> Certifier<'c> {
         let c = self.c;
         let vals: Vec<f64> = c.vsources.iter().map(|s| s.value).collect();
         let v = self.tensions(y, &vals);
-        let (mu, j, correction) = self.exact_flows(&v)?;
+        let (mu, j, correction, _) = self.exact_flows(&v)?;
         let gap = self.gap_sum(&v, &mu);
         // P(y): G is convex, so its maximum over v's box is at an end.
         let mut p = Iv::pt(0.0);
@@ -512,7 +529,7 @@ impl<'c> Certifier<'c> {
         let mut vals: Vec<f64> = c.vsources.iter().map(|s| s.value).collect();
         vals[sweep] = value;
         let v = self.tensions(y, &vals);
-        let (mu, j, _) = self.exact_flows(&v)?;
+        let (mu, j, _, at_v) = self.exact_flows(&v)?;
         let jb = j[sweep];
         // d = Eᵀt with t exactly feasible: the group roots move by t(root),
         // the nodes offset by the sweep source by ±1 on top.
@@ -537,16 +554,24 @@ impl<'c> Certifier<'c> {
             .iter()
             .map(|e| dpot[node_of(e.a, self.n)].sub(dpot[node_of(e.b, self.n)]))
             .collect();
-        // The step: the gap and curvature estimated at the midpoints.
+        // The step: the gap and the curvature estimated at the midpoints,
+        // the gap to second order, (μ − ψ(v))²/(2ψ'), from the values the
+        // flows were built from (an edge off the forest contributes 0).
         let mut gap0 = 0.0;
         let mut curv = 0.0;
         for (k, e) in c.edges.iter().enumerate() {
-            gap0 += e
-                .func
-                .fenchel_gap(v[k].mid(), mu[k].mid())
-                .map(|g| g.mid())
-                .unwrap_or(f64::INFINITY);
-            let (_, s) = e.func.eval_slope(v[k].mid());
+            let (i, s) = at_v[k];
+            let dm = mu[k].mid() - i;
+            if dm != 0.0 {
+                gap0 += if s > 0.0 && s.is_finite() {
+                    dm * dm / (2.0 * s)
+                } else {
+                    e.func
+                        .fenchel_gap(v[k].mid(), mu[k].mid())
+                        .map(|g| g.mid())
+                        .unwrap_or(f64::INFINITY)
+                };
+            }
             let dk = d[k].mid();
             if dk != 0.0 {
                 curv += s * dk * dk;
@@ -584,7 +609,7 @@ impl<'c> Certifier<'c> {
             lo: jb.sub(Iv::pt(dn.sup())).inf(),
             hi: jb.add(Iv::pt(up.sup())).sup(),
             h,
-            gap: self.gap_sum(&v, &mu).sup(),
+            gap_estimate: gap0,
         })
     }
 }

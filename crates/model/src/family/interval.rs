@@ -152,6 +152,16 @@ impl Iv {
         Iv::new(-self.hi, -self.lo)
     }
     pub fn mul(self, o: Iv) -> Iv {
+        if self.lo >= 0.0 && o.lo >= 0.0 && self.hi.is_finite() && o.hi.is_finite() {
+            // Both non-negative (the common case): two products.
+            let (lo, hi) = (self.lo * o.lo, self.hi * o.hi);
+            let elo = self.lo.mul_add(o.lo, -lo);
+            let ehi = self.hi.mul_add(o.hi, -hi);
+            return Iv::new(
+                if elo < 0.0 { down(lo) } else { lo },
+                if ehi > 0.0 { up(hi) } else { hi },
+            );
+        }
         let c = [
             self.lo * o.lo,
             self.lo * o.hi,
@@ -317,7 +327,25 @@ pub fn constant(c: f64) -> Iv {
 
 /// x^p for x ≥ 0 and an interval exponent p > 0 (x^p is monotone in x, and
 /// in p on each side of x = 1, so the corners bound it).
+///
+/// Narrow positive intervals (the usual case) take one `powf`: with
+/// c = x_hi^{p_hi}, every x^p in the box is c·exp(s) with
+/// |s| ≤ p_hi·ln(x_hi/x_lo) + |ln x|·(p_hi − p_lo), and
+/// ln(x_hi/x_lo) ≤ (x_hi − x_lo)/x_lo, |ln x| ≤ (|binary exponent| + 1)·ln 2.
 pub fn pow_iv(x: Iv, p: Iv) -> Iv {
+    if x.lo > 0.0 && x.hi.is_finite() && p.lo > 0.0 && p.hi.is_finite() && x.hi <= x.lo * 1.0000001
+    {
+        let c = x.hi.powf(p.hi);
+        if c.is_finite() && c > 1e-290 {
+            let e2 = ((x.hi.to_bits() >> 52) & 0x7ff) as i64 - 1023;
+            let lnx = ((e2.unsigned_abs() + 1) as f64) * (std::f64::consts::LN_2 * (1.0 + 1e-15));
+            let s = p.hi * (x.hi - x.lo) / x.lo + lnx * (p.hi - p.lo);
+            // |exp(±s) − 1| ≤ s·(1 + s) for s ≤ 1e-6; then 8 ulps for powf
+            // and the arithmetic here.
+            let rel = s * (1.0 + 1e-6) + 8.0 * f64::EPSILON;
+            return Iv::new((c * (1.0 - rel)).next_down(), (c * (1.0 + rel)).next_up());
+        }
+    }
     let a = x.powf_pos(p.lo);
     let b = x.powf_pos(p.hi);
     a.hull(b)
@@ -344,6 +372,21 @@ mod tests {
         assert!(t.contains(1.0));
         assert!(Iv::pt(2.0).ln().contains(std::f64::consts::LN_2));
         assert!(Iv::pt(2.0).powf_pos(0.5).contains(std::f64::consts::SQRT_2));
+        // The one-powf path against the four corners.
+        for (x, p) in [(3.7, 0.4), (1e-5, 2.5), (123456.0, 1.0 / 0.3), (0.999, 5.0)] {
+            let xi = Iv::new(x, x * (1.0 + 4.0 * f64::EPSILON));
+            let pi = Iv::pt(1.0).div(Iv::pt(1.0 / p));
+            let fast = pow_iv(xi, pi);
+            let slow = xi.powf_pos(pi.lo).hull(xi.powf_pos(pi.hi));
+            assert!(
+                fast.lo <= slow.lo && slow.hi <= fast.hi,
+                "{x}^{p}: {fast:?} ⊉ {slow:?}"
+            );
+            assert!(
+                fast.width() <= 256.0 * f64::EPSILON * fast.hi,
+                "{x}^{p}: {fast:?}"
+            );
+        }
         assert!(Iv::pt(-0.5).sqr().contains(0.25));
         assert_eq!(Iv::new(-1.0, 2.0).sqr().lo, 0.0);
         assert_eq!(Iv::pt(1.0).div(Iv::new(-1.0, 1.0)), Iv::entire());

@@ -164,9 +164,35 @@ impl EdgeFunction for Tanh {
         if !delta.is_finite() {
             return power::default_gap(self, v, mu);
         }
-        let sh = delta.scale(0.5).sinh();
-        let x = sh.sqr().scale(2.0).add(t.mul(delta.sinh()));
-        let r = x.ln_1p().sub(t.mul(delta));
+        // f(δ) = ln(cosh δ + t·sinh δ) − t·δ is convex with its minimum 0
+        // at δ = 0, so over δ's enclosure it is largest at an end; each end
+        // is a point, evaluated without the dependency of δ on itself.
+        let f = |d: f64| -> Iv {
+            let dd = Iv::pt(d);
+            if d.abs() <= 1e-2 {
+                // Taylor: f = (1−t²)(δ²/2 − t·δ³/3) + R, |R| ≤ δ⁴/12 since
+                // f'''' = tanh''' and |tanh'''| ≤ 2.
+                let one_t2 = Iv::pt(1.0).sub(t.sqr());
+                let p = dd
+                    .sqr()
+                    .scale(0.5)
+                    .sub(t.mul(dd.powi(3)).div(Iv::pt(3.0)))
+                    .mul(one_t2);
+                let r = (d.powi(4) / 12.0).next_up().next_up();
+                Iv::new((p.lo - r).next_down(), (p.hi + r).next_up())
+            } else {
+                let sh = dd.scale(0.5).sinh();
+                let x = sh.sqr().scale(2.0).add(t.mul(dd.sinh()));
+                x.ln_1p().sub(t.mul(dd))
+            }
+        };
+        let (a, b) = (f(delta.lo), f(delta.hi));
+        let lo = if delta.lo <= 0.0 && delta.hi >= 0.0 {
+            0.0
+        } else {
+            a.lo.min(b.lo)
+        };
+        let r = Iv::new(lo, a.hi.max(b.hi));
         Some(k.mul(r).nonneg())
     }
     fn ngspice(&self, v: &str) -> String {
