@@ -107,19 +107,45 @@ pub fn sweep(
         let same = |j: usize| points[j].branch == points[i].branch;
         let prev = (i > 0 && same(i - 1)).then(|| i - 1);
         let next = (i + 1 < points.len() && same(i + 1)).then_some(i + 1);
-        let (a, b) = match (prev, next) {
-            (Some(a), Some(b)) => (a, b),
-            (Some(a), None) => (a, i),
-            (None, Some(b)) => (i, b),
-            (None, None) => (i, i),
+        // At an end, the one-sided three-point formula (second order like
+        // the central secant) when the branch has two more points.
+        let (prev2, next2) = (
+            prev.and_then(|a| (a > 0 && same(a - 1)).then(|| a - 1)),
+            next.and_then(|b| (b + 1 < points.len() && same(b + 1)).then_some(b + 1)),
+        );
+        let three = match (prev, next, prev2, next2) {
+            (None, Some(b), _, Some(c)) => Some((i, b, c)),
+            (Some(a), None, Some(a2), _) => Some((i, a, a2)),
+            _ => None,
         };
-        let dz = points[b].value - points[a].value;
-        for (k, tk) in t.iter_mut().enumerate() {
-            *tk = if dz != 0.0 {
-                (y(b)[k] - y(a)[k]) / dz
-            } else {
-                0.0
+        let three = three.filter(|&(p0, p1, p2)| {
+            let (x0, x1, x2) = (points[p0].value, points[p1].value, points[p2].value);
+            x0 != x1 && x1 != x2 && x0 != x2
+        });
+        if let Some((p0, p1, p2)) = three {
+            // f'(x0) from the Lagrange interpolant through x0, x1, x2.
+            let (x0, x1, x2) = (points[p0].value, points[p1].value, points[p2].value);
+            let c0 = (2.0 * x0 - x1 - x2) / ((x0 - x1) * (x0 - x2));
+            let c1 = (x0 - x2) / ((x1 - x0) * (x1 - x2));
+            let c2 = (x0 - x1) / ((x2 - x0) * (x2 - x1));
+            for (k, tk) in t.iter_mut().enumerate() {
+                *tk = c0 * y(p0)[k] + c1 * y(p1)[k] + c2 * y(p2)[k];
+            }
+        } else {
+            let (a, b) = match (prev, next) {
+                (Some(a), Some(b)) => (a, b),
+                (Some(a), None) => (a, i),
+                (None, Some(b)) => (i, b),
+                (None, None) => (i, i),
             };
+            let dz = points[b].value - points[a].value;
+            for (k, tk) in t.iter_mut().enumerate() {
+                *tk = if dz != 0.0 {
+                    (y(b)[k] - y(a)[k]) / dz
+                } else {
+                    0.0
+                };
+            }
         }
         let r = cert
             .sweep_point(src, points[i].value, y(i), &t)

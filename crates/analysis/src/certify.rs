@@ -559,6 +559,8 @@ impl<'c> Certifier<'c> {
         // flows were built from (an edge off the forest contributes 0).
         let mut gap0 = 0.0;
         let mut curv = 0.0;
+        let mut singular = false;
+        let dmax = d.iter().fold(0.0f64, |a, x| a.max(x.mag()));
         for (k, e) in c.edges.iter().enumerate() {
             let (i, s) = at_v[k];
             let dm = mu[k].mid() - i;
@@ -574,7 +576,15 @@ impl<'c> Certifier<'c> {
             }
             let dk = d[k].mid();
             if dk != 0.0 {
-                curv += s * dk * dk;
+                if s.is_finite() {
+                    curv += s * dk * dk;
+                } else {
+                    // An edge at an infinite slope (a power law with α < 1 at
+                    // v = 0): Ḡ is not twice differentiable there.
+                    // (a direction of rounding size, from a secant of
+                    // equal potentials, does not count)
+                    singular |= dk.abs() > 1e-8 * dmax;
+                }
             }
         }
         let scale = y.iter().fold(1.0f64, |a, b| a.max(b.abs()));
@@ -588,7 +598,18 @@ impl<'c> Certifier<'c> {
         if h.is_nan() || h < floor {
             h = floor;
         }
-        let bound = |sign: f64| -> Iv {
+        // Every h gives valid bounds, so where the quadratic model of the
+        // width does not hold, a few smaller steps are tried and the best
+        // bound on each side is kept.
+        let hs: Vec<f64> = if singular {
+            [1.0, 1.0 / 16.0, 1.0 / 256.0, 1.0 / 4096.0]
+                .iter()
+                .map(|f| (h * f).max(floor))
+                .collect()
+        } else {
+            vec![h]
+        };
+        let bound = |sign: f64, h: f64| -> Iv {
             let hv = Iv::pt(h).scale(sign);
             let vp: Vec<Iv> = v
                 .iter()
@@ -597,18 +618,24 @@ impl<'c> Certifier<'c> {
                 .collect();
             self.gap_sum(&vp, &mu).div(Iv::pt(h))
         };
-        let up = bound(1.0);
-        let dn = bound(-1.0);
+        let (mut up, mut dn, mut h_up) = (f64::INFINITY, f64::INFINITY, h);
+        for &h in &hs {
+            let u = bound(1.0, h).sup();
+            if u < up {
+                (up, h_up) = (u, h);
+            }
+            dn = dn.min(bound(-1.0, h).sup());
+        }
         if std::env::var_os("SNCIRCUIT_CERT_DEBUG").is_some() {
-            eprintln!("j {jb:?} gap0 {gap0:e} curv {curv:e} h {h:e} up {up:?} dn {dn:?}");
+            eprintln!("j {jb:?} gap0 {gap0:e} curv {curv:e} singular {singular} h {h:e} up {up:?} dn {dn:?}");
             for k in 0..v.len() {
                 eprintln!("  edge {k}: v {:?} d {:?} mu {:?}", v[k], d[k], mu[k]);
             }
         }
         Ok(FlowBounds {
-            lo: jb.sub(Iv::pt(dn.sup())).inf(),
-            hi: jb.add(Iv::pt(up.sup())).sup(),
-            h,
+            lo: jb.sub(Iv::pt(dn)).inf(),
+            hi: jb.add(Iv::pt(up)).sup(),
+            h: h_up,
             gap_estimate: gap0,
         })
     }
