@@ -640,3 +640,100 @@ impl<'c> Certifier<'c> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn circuit(text: &str) -> Circuit {
+        let p = sncircuit_netlist::parse_str("t.cir", text, None);
+        sncircuit_model::elaborate(&p)
+            .circuit
+            .expect("valid netlist")
+    }
+
+    /// The paper's cocontent example, solved exactly at y = (3, 1, 0) with
+    /// v3 grounded; perturbing v2 by δ leaves a certificate that still
+    /// holds P* = 1.5, with the gap of second order in δ and tension bounds
+    /// that cover the error.
+    #[test]
+    fn perturbed_points_keep_valid_bounds() {
+        let c = circuit("t\nR1 v1 v2 2\nR2 v2 v3 1\nV1 v1 v3 3\nR3 v3 0 1\n.end\n");
+        let k = Certifier::new(&c).unwrap();
+        let (i1, i2, i3) = (
+            c.node("v1").unwrap(),
+            c.node("v2").unwrap(),
+            c.node("v3").unwrap(),
+        );
+        for delta in [0.0, 1e-9, 1e-6, 1e-3, 0.3] {
+            let mut y = vec![0.0; 3];
+            y[i1] = 3.0;
+            y[i2] = 1.0 + delta;
+            y[i3] = 0.0;
+            let r = k.op(&y).unwrap();
+            assert!(
+                r.lower <= 1.5 && 1.5 <= r.upper,
+                "δ = {delta}: [{}, {}]",
+                r.lower,
+                r.upper
+            );
+            // KCL-exact flows make the gap (μ − ψ(v))²-like: for δ = 0 it is
+            // rounding, for δ > 0 of order δ² (here exactly 3δ²/4 for one
+            // choice of forest; allow a factor 4 either way).
+            if delta > 0.0 {
+                assert!(
+                    r.gap >= 0.1 * delta * delta && r.gap <= 4.0 * delta * delta,
+                    "δ = {delta}: gap {}",
+                    r.gap
+                );
+                // Tension errors: re2's true tension is 1, computed 1 − δ.
+                let b = r.tension_error[1].unwrap();
+                assert!(b >= delta, "δ = {delta}: bound {b} below the error");
+            } else {
+                assert!(r.gap <= 1e-15);
+            }
+        }
+    }
+
+    #[test]
+    fn sweep_bounds_hold_for_any_direction_and_step() {
+        // Two resistors in series (1 Ω + 3 Ω): μ̄ = ζ/4 exactly. Any t with
+        // t_p − t_q = 1 gives valid bounds; a poor one gives wide ones.
+        let mut c = circuit("t\nR1 p m 1\nR2 m q 3\n.end\n");
+        c.vsources.push(sncircuit_model::Source {
+            name: "vsweep".into(),
+            pos: c.term("p").unwrap(),
+            neg: c.term("q").unwrap(),
+            value: 0.0,
+            span: Default::default(),
+        });
+        let k = Certifier::new(&c).unwrap();
+        let (p, m) = (c.node("p").unwrap(), c.node("m").unwrap());
+        let q = c.node("q").unwrap();
+        let zeta = 2.0;
+        let mut y = vec![0.0; 3];
+        y[p] = zeta;
+        y[m] = zeta * 3.0 / 4.0 + 1e-7;
+        let mut widths = Vec::new();
+        for tm in [0.75, 0.7, 0.0, 2.0] {
+            let mut t = vec![0.0; 3];
+            t[p] = 1.0;
+            t[m] = tm;
+            t[q] = 0.0;
+            let b = k.sweep_point(0, zeta, &y, &t).unwrap();
+            assert!(
+                b.lo <= 0.5 && 0.5 <= b.hi,
+                "t_m = {tm}: [{}, {}]",
+                b.lo,
+                b.hi
+            );
+            widths.push(b.hi - b.lo);
+        }
+        // The exact tangent (3/4) gives the narrowest interval.
+        assert!(
+            widths[0] < widths[1] && widths[0] < widths[2] && widths[0] < widths[3],
+            "{widths:?}"
+        );
+        assert!(widths[0] < 1e-6, "{widths:?}");
+    }
+}
