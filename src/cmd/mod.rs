@@ -1,6 +1,7 @@
 //! One module per command.
 
 pub mod analyze;
+pub mod certify;
 pub mod check;
 pub mod export;
 pub mod gen;

@@ -11,6 +11,7 @@
 //! a transient, and [`text`] renders the report.
 
 pub mod bounds;
+pub mod certify;
 pub mod edge;
 pub mod simulate;
 pub mod text;
