@@ -366,12 +366,7 @@ impl Dc {
             });
         }
         let last = last.unwrap_or_default();
-        let is: Vec<f64> = self
-            .sys
-            .isrc
-            .iter()
-            .map(|v| v * self.sys.source_scale)
-            .collect();
+        let is = self.sys.isource_values();
         if let Some(b) =
             crate::feasible::bottleneck_in(&self.topo, &self.node_names, &self.edge_names, &is)
         {
@@ -483,21 +478,10 @@ impl Dc {
         )
         .is_some()
         {
-            return Kcl {
-                worst_normalized: f64::INFINITY,
-                branch_normalized: f64::INFINITY,
-                residual_abs: f64::INFINITY,
-                residual_rel: f64::INFINITY,
-                ..Kcl::default()
-            };
+            return Kcl::failed();
         }
         let vs = self.sys.source_currents(&self.work.i);
-        let is: Vec<f64> = self
-            .sys
-            .isrc
-            .iter()
-            .map(|v| v * self.sys.source_scale)
-            .collect();
+        let is = self.sys.isource_values();
         verify::check(
             &self.topo,
             &self.tol,

@@ -347,6 +347,11 @@ impl System {
         })
     }
 
+    /// Each current source's value as currently scaled (source stepping).
+    pub fn isource_values(&self) -> Vec<f64> {
+        self.isrc.iter().map(|v| v * self.source_scale).collect()
+    }
+
     pub fn nedges(&self) -> usize {
         self.edges.len()
     }

@@ -47,6 +47,17 @@ pub struct Kcl {
 }
 
 impl Kcl {
+    /// The outcome for a state with a number that is not finite.
+    pub fn failed() -> Kcl {
+        Kcl {
+            worst_normalized: f64::INFINITY,
+            branch_normalized: f64::INFINITY,
+            residual_abs: f64::INFINITY,
+            residual_rel: f64::INFINITY,
+            ..Kcl::default()
+        }
+    }
+
     /// Whether the state passes.
     pub fn ok(&self) -> bool {
         self.finite && self.worst_normalized <= 1.0 && self.branch_normalized <= 1.0
@@ -113,13 +124,7 @@ pub fn check(c: &Topology, tol: &Tol, s: &DcState, cc: &[bool]) -> Kcl {
         && s.flows.iter().all(|v| v.is_finite())
         && s.vsource_currents.iter().all(|v| v.is_finite());
     if !finite {
-        return Kcl {
-            worst_normalized: f64::INFINITY,
-            branch_normalized: f64::INFINITY,
-            residual_abs: f64::INFINITY,
-            residual_rel: f64::INFINITY,
-            ..Kcl::default()
-        };
+        return Kcl::failed();
     }
     // `i` leaves `from` and enters `to`.
     let mut add = |from: Term, to: Term, i: f64| {

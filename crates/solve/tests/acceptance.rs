@@ -5,21 +5,14 @@
 //! it walks the circuit's elements and adds up the reported flows and
 //! source currents at each node.
 
+mod common;
+
+use common::{alg1, circuit, series_mu};
 use sncircuit_model::gen::{self, GenFamily, GenSpec};
 use sncircuit_model::{Circuit, Term};
 use sncircuit_solve::op::{operating_point, Dc, DcError, OpSolution};
 use sncircuit_solve::sweep::{sweep, two_terminal, SweepSpec};
 use sncircuit_solve::system::SweepParam;
-
-fn circuit(text: &str) -> Circuit {
-    let p = sncircuit_netlist::parse_str("test.cir", text, None);
-    let e = sncircuit_model::elaborate(&p);
-    assert!(
-        !e.diagnostics.iter().any(|d| d.is_error()),
-        "netlist errors"
-    );
-    e.circuit.unwrap()
-}
 
 fn random_deck(families: &[GenFamily], negative: f64, seed: u64) -> Circuit {
     let spec = GenSpec {
@@ -239,58 +232,10 @@ fn section_v_sweep_at_default_tolerances_is_as_accurate_as_ngspice() {
     assert!(worst <= 2.7e-4, "worst relative error {worst:.3e}");
 }
 
-fn series_zeta(mu: f64, edges: &[(f64, f64)]) -> f64 {
-    edges
-        .iter()
-        .map(|&(w, a)| mu.signum() * (mu.abs() / w).powf(1.0 / a))
-        .sum()
-}
-
-fn series_mu(zeta: f64, edges: &[(f64, f64)]) -> f64 {
-    let (mut lo, mut hi) = (-1.0f64, 1.0f64);
-    while series_zeta(lo, edges) > zeta {
-        lo *= 2.0;
-    }
-    while series_zeta(hi, edges) < zeta {
-        hi *= 2.0;
-    }
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if mid == lo || mid == hi {
-            break;
-        }
-        if series_zeta(mid, edges) < zeta {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    0.5 * (lo + hi)
-}
-
 fn sec5_with(attacker: &str) -> Circuit {
     let text = gen::paper_sec5();
     let text = text.replace(".end", &format!("{attacker}\n.end"));
     circuit(&text)
-}
-
-fn alg1(c: &Circuit, p: &str, q: &str, values: Vec<f64>) -> Vec<(f64, f64)> {
-    let (c2, s) = two_terminal(c, p, q, &[]).unwrap();
-    let spec = SweepSpec {
-        param: SweepParam::VSource(s),
-        values,
-        record: vec![],
-    };
-    let r = sweep(&c2, &spec, Default::default()).unwrap();
-    for p in &r.points {
-        assert!(
-            p.kcl <= 1.0,
-            "point {} at {} of the tolerance",
-            p.value,
-            p.kcl
-        );
-    }
-    r.points.iter().map(|p| (p.value, p.response)).collect()
 }
 
 /// A tanh attacker between the sweep's terminals: the sweep used to stall

@@ -4,23 +4,12 @@
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use sncircuit_model::Circuit;
-use sncircuit_solve::op::{operating_point, OpSolution};
-use sncircuit_solve::sweep::{grid, sweep, two_terminal, SweepSpec};
-use sncircuit_solve::system::SweepParam;
+mod common;
 
-fn circuit(text: &str) -> Circuit {
-    let p = sncircuit_netlist::parse_str("test.cir", text, None);
-    let e = sncircuit_model::elaborate(&p);
-    let errs: Vec<String> = e
-        .diagnostics
-        .iter()
-        .filter(|d| d.is_error())
-        .map(|d| d.render(&p.sources, false))
-        .collect();
-    assert!(errs.is_empty(), "{}", errs.join("\n"));
-    e.circuit.unwrap()
-}
+use common::{alg1, circuit};
+use sncircuit_solve::op::{operating_point, OpSolution};
+use sncircuit_solve::sweep::{grid, sweep, SweepSpec};
+use sncircuit_solve::system::SweepParam;
 
 /// Tight tolerances for accuracy tests.
 const TIGHT: &str = ".options reltol=1e-11 vntol=1e-13 abstol=1e-14\n";
@@ -43,18 +32,6 @@ fn assert_kcl(s: &OpSolution) {
         s.residual_abs,
         s.residual_rel
     );
-}
-
-fn alg1(c: &Circuit, p: &str, q: &str, values: Vec<f64>) -> Vec<(f64, f64)> {
-    let (c2, s) = two_terminal(c, p, q, &[]).unwrap();
-    let spec = SweepSpec {
-        param: SweepParam::VSource(s),
-        values,
-        record: vec![],
-    };
-    let r = sweep(&c2, &spec, Default::default()).unwrap();
-    assert!(r.folds.is_empty());
-    r.points.iter().map(|p| (p.value, p.response)).collect()
 }
 
 /// Effective resistance (e_p − e_q)ᵀ L⁺ (e_p − e_q) with nalgebra's dense
