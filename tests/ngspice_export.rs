@@ -122,8 +122,23 @@ fn export(netlist: &Path, out: &Path, extra: &[&str]) {
     assert!(text.trim_end().ends_with(".end"), "{text}");
 }
 
-/// Inserts a `.control` block before the deck's final `.end`.
+/// Removes the `.print` cards the export adds for `ngspice -b` (the tests
+/// here bring their own `.control` block, or only check that the deck
+/// parses; printing every node of a transient doubles ngspice's time).
+fn strip_print(deck: &Path) {
+    let text = std::fs::read_to_string(deck).unwrap();
+    let kept: String = text
+        .lines()
+        .filter(|l| !l.to_ascii_lowercase().starts_with(".print"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(deck, kept).unwrap();
+}
+
+/// Inserts a `.control` block before the deck's final `.end` (and drops the
+/// `.print` cards, which the control block replaces).
 fn with_control(deck: &Path, body: &str) {
+    strip_print(deck);
     let text = std::fs::read_to_string(deck).unwrap();
     let k = text.trim_end().rfind("\n.end").expect("a final .end card");
     let new = format!("{}\n.control\n{body}\n.endc\n.end\n", &text[..k]);
@@ -223,7 +238,8 @@ fn parse_error_detection_works() {
 }
 
 /// Each exported deck as written: ngspice loads it without a parse error.
-/// (No `.print` card, so ngspice's batch mode runs only the `.op` cards.)
+/// (The `.print` cards are removed, so ngspice's batch mode runs only the
+/// `.op` cards; `tests/output.rs` runs an exported deck as written.)
 #[test]
 fn exported_decks_parse_in_ngspice() {
     require_ngspice!();
@@ -237,6 +253,7 @@ fn exported_decks_parse_in_ngspice() {
             );
             let deck = dir.path().join(name);
             export(net, &deck, extra);
+            strip_print(&deck);
             let out = ngspice(&deck);
             assert_accepted(&deck, &out);
         }

@@ -55,6 +55,10 @@ pub fn to_ngspice(c: &Circuit, opts: &ExportOptions) -> String {
         out,
         "* every node gets its grounded capacitor; edges are R or B elements"
     );
+    let _ = writeln!(
+        out,
+        "* added for ngspice -b: .print cards for the analyses (ngspice prints nothing without them)"
+    );
     if let Some(n) = &opts.note {
         for l in n.lines() {
             let _ = writeln!(out, "* {l}");
@@ -198,6 +202,45 @@ pub fn to_ngspice(c: &Circuit, opts: &ExportOptions) -> String {
             }
         }
     }
+    if c.analyses.is_empty() {
+        let _ = writeln!(
+            out,
+            "* the source deck has no analysis card: .op added so that ngspice -b prints a result"
+        );
+        let _ = writeln!(out, ".op");
+    }
+    // `ngspice -b` prints only what `.print` asks for (`.op` prints itself).
+    let shown: Vec<String> = c
+        .nodes
+        .iter()
+        .take(PRINT_NODES)
+        .map(|n| format!("v({})", n.name))
+        .collect();
+    let mut printed = HashSet::new();
+    for a in &c.analyses {
+        let kind = match a {
+            Analysis::Op => continue,
+            Analysis::Dc { .. } => "dc",
+            Analysis::Tran { .. } => "tran",
+        };
+        if !printed.insert(kind) || shown.is_empty() {
+            continue;
+        }
+        if c.nodes.len() > PRINT_NODES {
+            let _ = writeln!(
+                out,
+                "* .print lists the first {PRINT_NODES} of {} nodes",
+                c.nodes.len()
+            );
+        }
+        for chunk in shown.chunks(8) {
+            let _ = writeln!(out, ".print {kind} {}", chunk.join(" "));
+        }
+    }
     out.push_str(".end\n");
     out
 }
+
+/// Nodes listed on `.print` cards at most (ngspice prints one table column
+/// per vector; thousands would make the batch output unreadable).
+pub const PRINT_NODES: usize = 64;
