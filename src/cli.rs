@@ -62,7 +62,7 @@ pub enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
         /// Linearise power-law edges (α < 1) for |v| < EPS, the surgery ngspice needs at zero tension. Changes the circuit there.
-        #[arg(long, value_name = "EPS")]
+        #[arg(long, value_name = "EPS", allow_hyphen_values = true, value_parser = spice_f64)]
         linearize: Option<f64>,
     },
     /// DC operating point: node potentials, edge tensions and flows, total cocontent.
@@ -97,6 +97,49 @@ pub enum Command {
         after_help = "Examples:\n  sncircuit tran netlists/paper/sec5.cir\n  sncircuit tran net.cir --tstop 20 --tstep 0.01 --ic v1=20,v2=4 -o out.csv --nodes v1,v4"
     )]
     Tran(TranArgs),
+    /// Re-plot a saved result (a CSV or rawfile written by `tran` or `dc sweep`) as SVG or PNG.
+    #[command(
+        after_help = "Examples:\n  sncircuit tran netlists/paper/sec5.cir -o sec5.csv\n  sncircuit plot sec5.csv -o sec5.svg\n  sncircuit plot fe.raw -o fe.png"
+    )]
+    Plot {
+        /// The saved result: CSV (`tran`, `dc sweep`, `dc NETLIST`) or an ngspice rawfile.
+        input: PathBuf,
+        /// The picture: `.svg` or `.png` (default: the input with `.svg`).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Cluster tolerance in V for colouring transient traces (default 1e-6, as .options cluster_tol).
+        #[arg(long, allow_hyphen_values = true, value_parser = spice_f64)]
+        cluster_tol: Option<f64>,
+    },
+}
+
+/// Pictures and rawfile options shared by `tran` and `dc sweep`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ViewArgs {
+    /// Also draw the result: FILE.svg or FILE.png.
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+    /// Rawfile encoding for `-o FILE.raw`, as ngspice writes them (binary is ngspice's default).
+    #[arg(long, value_enum, default_value_t = RawFormat::Binary)]
+    pub raw_format: RawFormat,
+}
+
+#[derive(clap::ValueEnum, Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum RawFormat {
+    Ascii,
+    #[default]
+    Binary,
+}
+
+/// A number as the netlist writes it: `10m`, `1k`, `-2.5u`, `1e-6`.
+pub fn spice_f64(s: &str) -> Result<f64, String> {
+    match sncircuit_netlist::lex::spice_number(s.trim()) {
+        Some(v) if v.is_finite() => Ok(v),
+        Some(_) => Err(format!("`{s}` is not a finite number")),
+        None => Err(format!(
+            "`{s}` is not a number (write 1e-3, 1m, 10k, -2.5u: SPICE suffixes f p n u m k meg g t)"
+        )),
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -117,11 +160,11 @@ pub struct SweepArgs {
     pub p: String,
     /// Second terminal.
     pub q: String,
-    /// First value of ζ.
-    #[arg(allow_hyphen_values = true)]
+    /// First value of ζ (SPICE suffixes: -1k).
+    #[arg(allow_hyphen_values = true, value_parser = spice_f64)]
     pub start: f64,
-    /// Last value of ζ.
-    #[arg(allow_hyphen_values = true)]
+    /// Last value of ζ (SPICE suffixes: 1k).
+    #[arg(allow_hyphen_values = true, value_parser = spice_f64)]
     pub stop: f64,
     /// The netlist (default: the bundled section V network).
     pub netlist_pos: Option<PathBuf>,
@@ -132,14 +175,16 @@ pub struct SweepArgs {
     #[arg(long, conflicts_with = "step")]
     pub points: Option<usize>,
     /// Spacing of the sample points.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = spice_f64)]
     pub step: Option<f64>,
     /// Remove this edge first (repeatable).
     #[arg(long, value_name = "EDGE")]
     pub without: Vec<String>,
-    /// Output CSV (default: standard output).
+    /// Output file: CSV, or an ngspice rawfile when it ends in `.raw` (default: CSV on standard output).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub view: ViewArgs,
     /// Also write the interpolated ψ̄ as a `.model NAME pwl ...` card, to NAME.model (or --model-file).
     #[arg(long, value_name = "NAME")]
     pub emit_model: Option<String>,
@@ -159,18 +204,20 @@ pub struct SweepArgs {
 #[derive(Args, Debug)]
 pub struct TranArgs {
     pub netlist: PathBuf,
-    /// Stop time (default: the `.tran` card's).
-    #[arg(long)]
+    /// Stop time (default: the `.tran` card's; SPICE suffixes: 10m).
+    #[arg(long, allow_hyphen_values = true, value_parser = spice_f64)]
     pub tstop: Option<f64>,
-    /// Output interval (default: the `.tran` card's).
-    #[arg(long)]
+    /// Output interval (default: the `.tran` card's; SPICE suffixes: 10u).
+    #[arg(long, allow_hyphen_values = true, value_parser = spice_f64)]
     pub tstep: Option<f64>,
     /// Initial potentials, overriding `.ic`: v1=20,v2=4.
     #[arg(long, value_delimiter = ',')]
     pub ic: Vec<String>,
-    /// Output CSV (default: standard output).
+    /// Output file: CSV, or an ngspice rawfile when it ends in `.raw` (default: CSV on standard output). Rows are written as they are computed.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub view: ViewArgs,
     /// Nodes to write (default: all).
     #[arg(long, value_delimiter = ',')]
     pub nodes: Vec<String>,
@@ -178,7 +225,7 @@ pub struct TranArgs {
     #[arg(long)]
     pub steps: bool,
     /// Stop early once ‖ẏ‖∞ stays below this tolerance.
-    #[arg(long, value_name = "TOL")]
+    #[arg(long, value_name = "TOL", allow_hyphen_values = true, value_parser = spice_f64)]
     pub steady: Option<f64>,
     /// Print the summary as JSON (on stdout when -o is given, else stderr).
     #[arg(long)]
@@ -191,16 +238,16 @@ pub struct TranArgs {
 #[derive(Args, Debug, Clone, Default)]
 pub struct Tolerances {
     /// Relative tolerance (overrides .options reltol).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = spice_f64)]
     pub reltol: Option<f64>,
     /// Absolute current tolerance in A (overrides .options abstol).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = spice_f64)]
     pub abstol: Option<f64>,
     /// Absolute voltage tolerance in V (overrides .options vntol).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = spice_f64)]
     pub vntol: Option<f64>,
     /// Minimum conductance (overrides .options gmin).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = spice_f64)]
     pub gmin: Option<f64>,
     /// Linear solver: auto (Cholesky, or CG when the factor would fill in badly), direct, iterative.
     #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
@@ -335,5 +382,10 @@ pub fn run() -> CmdResult {
             )),
         },
         Command::Tran(a) => cmd::tran::run(a, quiet),
+        Command::Plot {
+            input,
+            output,
+            cluster_tol,
+        } => cmd::plot::run(&input, output.as_deref(), cluster_tol, quiet),
     }
 }

@@ -11,10 +11,14 @@ mod cli;
 mod cmd;
 mod load;
 mod out;
+mod plot;
+mod progress;
+mod raw;
 
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    out::install_signal_handler();
     match cli::run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -36,6 +36,9 @@ struct ComponentInfo {
 
 #[derive(Serialize)]
 struct Summary<'a> {
+    /// docs/output.md
+    schema_version: u32,
+    command: &'static str,
     file: String,
     title: &'a str,
     nodes: usize,
@@ -136,6 +139,8 @@ pub fn run(path: &Path, json: bool, quiet: bool) -> CmdResult {
             w.locate(&l.parsed.sources);
         }
         let s = Summary {
+            schema_version: crate::out::SCHEMA_VERSION,
+            command: "check",
             file: path.display().to_string(),
             title: &c.title,
             nodes: c.nodes.len(),

@@ -14,6 +14,9 @@ pub fn run(path: &Path, output: Option<&Path>, linearize: Option<f64>, quiet: bo
         }
     }
     let l = load(path, quiet)?;
+    let inputs = crate::out::inputs(&l.parsed);
+    let inputs: Vec<&Path> = inputs.iter().map(|p| p.as_path()).collect();
+    let mut out = crate::out::Output::open(output, &inputs)?;
     let text = to_ngspice(
         &l.circuit,
         &ExportOptions {
@@ -21,5 +24,6 @@ pub fn run(path: &Path, output: Option<&Path>, linearize: Option<f64>, quiet: bo
             note: Some(format!("source: {}", path.display())),
         },
     );
-    crate::out::emit(output, text.as_bytes())
+    out.w().write_all(text.as_bytes()).map_err(|e| out.err(e))?;
+    out.finish()
 }

@@ -4,6 +4,7 @@ pub mod check;
 pub mod export;
 pub mod gen;
 pub mod op;
+pub mod plot;
 pub mod sweep;
 pub mod tran;
 

@@ -28,6 +28,9 @@ pub fn dc_failure(c: &Circuit, e: DcError, what: &str) -> Failure {
 
 #[derive(Serialize)]
 struct Named<'a> {
+    /// docs/output.md
+    schema_version: u32,
+    command: &'static str,
     nodes: Vec<(&'a str, f64)>,
     edges: Vec<EdgeOut<'a>>,
     voltage_sources: Vec<(&'a str, f64)>,
@@ -70,6 +73,8 @@ pub fn run(path: &Path, json: bool, tol: &Tolerances, quiet: bool) -> CmdResult 
         .map_err(|e| dc_failure(c, e, "the operating point"))?;
     if json {
         let n = Named {
+            schema_version: crate::out::SCHEMA_VERSION,
+            command: "op",
             nodes: c
                 .nodes
                 .iter()

@@ -3,12 +3,17 @@
 use crate::cli::{SweepArgs, Tolerances};
 use crate::cmd::op::{dc_failure, pin_notes};
 use crate::load::{load, load_text, Loaded};
-use crate::out::{emit, write_atomic, CmdResult, Failure};
+use crate::out::{check_distinct, emit, CmdResult, Failure, Output, Polling};
+use crate::plot::{Figure, SweepFig};
+use crate::raw::{Column, Format, Table, VarType};
 use sncircuit_model::family::num;
 use sncircuit_model::{Analysis, SourceKind};
-use sncircuit_solve::sweep::{grid, sweep, two_terminal, SweepResult, SweepSpec};
+use sncircuit_solve::sweep::{
+    grid, sweep_observed, two_terminal, SweepPoint, SweepResult, SweepSpec,
+};
 use sncircuit_solve::system::SweepParam;
 use std::fmt::Write as _;
+use std::ops::ControlFlow;
 use std::path::Path;
 
 fn summary(r: &SweepResult, what: &str) -> String {
@@ -29,8 +34,104 @@ fn summary(r: &SweepResult, what: &str) -> String {
     s
 }
 
+/// Runs a sweep with the progress bar, Ctrl-C and partial results: the
+/// points computed before a failure or an interrupt are returned with it.
+fn run_sweep(
+    c: &sncircuit_model::Circuit,
+    spec: &SweepSpec,
+    backend: sncircuit_solve::linsys::BackendChoice,
+    quiet: bool,
+) -> (
+    Result<SweepResult, sncircuit_solve::op::DcError>,
+    Vec<SweepPoint>,
+    bool,
+) {
+    let pb = crate::progress::bar(spec.values.len() as u64, "sweep", quiet);
+    let mut seen: Vec<SweepPoint> = Vec::new();
+    let mut broke = false;
+    let r = {
+        let _polling = Polling::start();
+        let mut observe = |p: &SweepPoint| -> ControlFlow<()> {
+            seen.push(p.clone());
+            pb.set_position((seen.len() as u64).min(spec.values.len() as u64));
+            if crate::out::interrupted() {
+                broke = true;
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        };
+        sweep_observed(c, spec, backend, Some(&mut observe))
+    };
+    pb.finish_and_clear();
+    (r, seen, broke)
+}
+
+/// Writes sweep points as a table (CSV or rawfile).
+#[allow(clippy::too_many_arguments)]
+fn write_points(
+    out: Output,
+    format: Format,
+    title: &str,
+    first: Vec<Column>,
+    nodes: &[String],
+    last: Option<Column>,
+    points: &[SweepPoint],
+    row: &dyn Fn(&SweepPoint) -> Vec<f64>,
+    partial: Option<&str>,
+) -> CmdResult {
+    let folded = points.iter().any(|p| p.branch > 0);
+    let mut cols = first;
+    cols.extend(nodes.iter().map(|n| Column::node(n)));
+    cols.extend(last);
+    if folded {
+        cols.push(Column::new("branch", "branch", VarType::NoType));
+    }
+    let mut t = Table::start(out, format, title, "DC transfer characteristic", &cols)?;
+    for p in points {
+        let mut v = row(p);
+        if folded {
+            v.push(p.branch as f64);
+        }
+        t.row(&v)?;
+    }
+    t.finish(partial)
+}
+
+fn sweep_fig(
+    title: String,
+    points: &[SweepPoint],
+    folds: &[(f64, f64)],
+    x: &str,
+    y: &str,
+) -> Figure {
+    Figure::Sweep(SweepFig {
+        title,
+        zeta: points.iter().map(|p| p.value).collect(),
+        mu: points.iter().map(|p| p.response).collect(),
+        branch: points.iter().map(|p| p.branch).collect(),
+        folds: folds.to_vec(),
+        x_label: x.into(),
+        y_label: y.into(),
+    })
+}
+
 pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
     let netlist = a.netlist.clone().or(a.netlist_pos.clone());
+    let model_path = a.emit_model.as_ref().map(|name| {
+        a.model_file
+            .clone()
+            .unwrap_or_else(|| format!("{name}.model").into())
+    });
+    let model_to_file = model_path.as_ref().filter(|p| p.as_os_str() != "-");
+    check_distinct(&[
+        ("-o", a.output.as_deref()),
+        ("--model-file", model_to_file.map(|p| p.as_path())),
+        ("--plot", a.view.plot.as_deref()),
+    ])?;
+    if let Some(p) = &a.view.plot {
+        crate::plot::check_extension(p)?;
+    }
     let mut l: Loaded = match &netlist {
         Some(p) => load(p, quiet)?,
         None => {
@@ -76,28 +177,77 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
         values,
         record: record.clone(),
     };
-    let r = sweep(&c, &spec, a.tol.solver.backend()).map_err(|e| dc_failure(&c, e, "the sweep"))?;
-    let folded = !r.folds.is_empty();
-    let mut csv = csv::Writer::from_writer(Vec::new());
-    let mut head = vec!["zeta".to_string(), "mu".to_string()];
-    head.extend(
-        a.nodes
-            .iter()
-            .map(|n| format!("V({})", n.to_ascii_lowercase())),
-    );
-    if folded {
-        head.push("branch".into());
-    }
-    csv.write_record(&head).expect("in-memory");
-    for p in &r.points {
-        let mut row = vec![num(p.value), num(p.response)];
-        row.extend(p.recorded.iter().map(|v| num(*v)));
-        if folded {
-            row.push(p.branch.to_string());
+    // Every output is opened (checked) before the sweep runs.
+    let inputs = crate::out::inputs(&l.parsed);
+    let inputs: Vec<&Path> = inputs.iter().map(|p| p.as_path()).collect();
+    let out = Output::open(a.output.as_deref(), &inputs)?;
+    let model_out = match model_to_file {
+        Some(p) => Some(Output::open(Some(p), &inputs)?),
+        None => None,
+    };
+    let plot_out = match &a.view.plot {
+        Some(p) => Some(Output::open(Some(p), &inputs)?),
+        None => None,
+    };
+    let format = Format::of(a.output.as_deref(), a.view.raw_format);
+    let title = format!("sncircuit dc sweep {} {}", a.p, a.q);
+    let node_names: Vec<String> = a.nodes.iter().map(|n| n.to_ascii_lowercase()).collect();
+    let first_cols = vec![
+        Column::new("zeta", "zeta", VarType::Voltage),
+        Column::new("mu", "mu", VarType::Current),
+    ];
+    let row = |p: &SweepPoint| {
+        let mut v = vec![p.value, p.response];
+        v.extend(p.recorded.iter().copied());
+        v
+    };
+    let x_label = format!("ζ = V({}) − V({}) (V)", a.p, a.q);
+    let y_label = "flow μ into the network at the + terminal (A)";
+    let (res, seen, broke) = run_sweep(&c, &spec, a.tol.solver.backend(), quiet);
+    let r = match res {
+        Ok(r) => r,
+        Err(e) => {
+            let why = format!("the sweep failed after {} points", seen.len());
+            let n = seen.len();
+            // Nothing computed: nothing written (an existing file is kept).
+            if n > 0 {
+                write_points(
+                    out,
+                    format,
+                    &title,
+                    first_cols,
+                    &node_names,
+                    None,
+                    &seen,
+                    &row,
+                    Some(&why),
+                )?;
+                if let Some(o) = plot_out {
+                    crate::plot::write(
+                        o,
+                        &sweep_fig(
+                            format!("{title} — partial: {why}"),
+                            &seen,
+                            &[],
+                            &x_label,
+                            y_label,
+                        ),
+                    )?;
+                }
+            }
+            let mut f = dc_failure(&c, e, "the sweep");
+            if n > 0 {
+                if let Failure::NoConvergence(m) | Failure::Diverged(m) | Failure::Input(m) = &mut f
+                {
+                    m.push_str(&format!("  = note: the {n} points computed before it were written, marked partial\n"));
+                }
+            }
+            return Err(f);
         }
-        csv.write_record(&row).expect("in-memory");
-    }
-    let bytes = csv.into_inner().expect("in-memory");
+    };
+    let partial = broke.then(|| format!("interrupted after {} points", r.points.len()));
+    let folded = !r.folds.is_empty();
+    let folds: Vec<(f64, f64)> = r.folds.iter().map(|f| (f.value, f.response)).collect();
     let mut msg = summary(&r, &format!("sweep of V({},{})", a.p, a.q));
     msg.push_str(&pin_notes(&c, &r.first));
     if folded {
@@ -119,6 +269,7 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
     if let Some(name) = &a.emit_model {
         if folded {
             eprint!("{msg}");
+            // Nothing is written: the run asked for a model it cannot have.
             return Err(Failure::NoConvergence(format!(
                 "error: --emit-model {name}: the sweep folds, so ψ̄ is not a function and no pwl model was written\n"
             )));
@@ -130,7 +281,7 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
             netlist.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "the bundled section V network".into())
         );
         let mut pts: Vec<(f64, f64)> = r.points.iter().map(|p| (p.value, p.response)).collect();
-        pts.sort_by(|x, y| x.0.partial_cmp(&y.0).unwrap());
+        pts.sort_by(|x, y| x.0.total_cmp(&y.0));
         pts.dedup_by(|x, y| x.0 == y.0);
         for (k, (z, m)) in pts.iter().enumerate() {
             if k % 4 == 0 {
@@ -139,28 +290,47 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
             let _ = write!(card, " ({},{})", num(*z), num(*m));
         }
         card.push('\n');
-        let file = a
-            .model_file
-            .clone()
-            .unwrap_or_else(|| format!("{name}.model").into());
-        if file.as_os_str() == "-" {
-            model_stdout = Some(card);
-        } else {
-            write_atomic(&file, card.as_bytes())?;
+        let file = model_path.clone().unwrap_or_default();
+        if let Some(mut o) = model_out {
+            o.w().write_all(card.as_bytes()).map_err(|e| o.err(e))?;
+            o.finish()?;
             let _ = writeln!(
                 msg,
                 "wrote .model {name} pwl ({} points) to {}",
                 pts.len(),
                 file.display()
             );
+        } else {
+            model_stdout = Some(card);
         }
     }
-    emit(a.output.as_deref(), &bytes)?;
+    write_points(
+        out,
+        format,
+        &title,
+        first_cols,
+        &node_names,
+        None,
+        &r.points,
+        &row,
+        partial.as_deref(),
+    )?;
+    if let Some(o) = plot_out {
+        let t = match &partial {
+            Some(p) => format!("{title} — partial: {p}"),
+            None => title.clone(),
+        };
+        crate::plot::write(o, &sweep_fig(t, &r.points, &folds, &x_label, y_label))?;
+    }
     if let Some(card) = model_stdout {
         emit(None, card.as_bytes())?;
     }
     if a.json {
         let j = serde_json::json!({
+            "schema_version": crate::out::SCHEMA_VERSION,
+            "command": "dc sweep",
+            "output": a.output.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "-".into()),
+            "partial": partial,
             "points": r.points.len(),
             "newton_iterations": r.newton_iterations,
             "factorizations": r.factorizations,
@@ -187,14 +357,23 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
     } else if !quiet {
         eprint!("{msg}");
     }
+    if let Some(p) = partial {
+        return Err(Failure::Interrupted(format!(
+            "{p}; the points computed so far were written, marked partial\n"
+        )));
+    }
     Ok(())
 }
 
 /// Runs the `.dc` card of a netlist.
 pub fn run_dot_dc(path: &Path, output: Option<&Path>, tol: &Tolerances, quiet: bool) -> CmdResult {
+    check_distinct(&[("-o", output)])?;
     let mut l = load(path, quiet)?;
     super::apply_tolerances(&mut l.circuit.options, tol)?;
     let c = &l.circuit;
+    let inputs = crate::out::inputs(&l.parsed);
+    let inputs: Vec<&Path> = inputs.iter().map(|p| p.as_path()).collect();
+    let out = Output::open(output, &inputs)?;
     let Some((source, kind, index, start, stop, step)) = c.analyses.iter().find_map(|a| match a {
         Analysis::Dc {
             source,
@@ -223,33 +402,73 @@ pub fn run_dot_dc(path: &Path, output: Option<&Path>, tol: &Tolerances, quiet: b
         values,
         record: (0..c.nodes.len()).collect(),
     };
-    let r = sweep(c, &spec, tol.solver.backend()).map_err(|e| dc_failure(c, e, "the .dc sweep"))?;
-    let mut csv = csv::Writer::from_writer(Vec::new());
-    let mut head = vec![source.clone()];
-    head.extend(c.nodes.iter().map(|n| format!("V({})", n.name)));
-    head.push(match kind {
-        SourceKind::Voltage => format!("I({source})"),
-        SourceKind::Current => format!("V({source})"),
-    });
-    let folded = !r.folds.is_empty();
-    if folded {
-        head.push("branch".into());
-    }
-    csv.write_record(&head).expect("in-memory");
-    for p in &r.points {
-        let mut row = vec![num(p.value)];
-        row.extend(p.recorded.iter().map(|v| num(*v)));
+    let format = Format::of(output, crate::cli::RawFormat::Binary);
+    let title = format!("sncircuit dc {}", path.display());
+    let first = vec![Column::new(
+        source.clone(),
+        format!("{}-sweep", source.to_ascii_lowercase()),
+        match kind {
+            SourceKind::Voltage => VarType::Voltage,
+            SourceKind::Current => VarType::Current,
+        },
+    )];
+    let last = match kind {
+        SourceKind::Voltage => Column::new(
+            format!("I({source})"),
+            format!("i({})", source.to_ascii_lowercase()),
+            VarType::Current,
+        ),
+        SourceKind::Current => Column::new(
+            format!("V({source})"),
+            format!("v({})", source.to_ascii_lowercase()),
+            VarType::Voltage,
+        ),
+    };
+    let names: Vec<String> = c.nodes.iter().map(|n| n.name.clone()).collect();
+    let row = |p: &SweepPoint| {
+        let mut v = vec![p.value];
+        v.extend(p.recorded.iter().copied());
         // SPICE reports the current through a V source from + to − inside it.
-        row.push(num(match kind {
+        v.push(match kind {
             SourceKind::Voltage => -p.response,
             SourceKind::Current => p.response,
-        }));
-        if folded {
-            row.push(p.branch.to_string());
+        });
+        v
+    };
+    let (res, seen, broke) = run_sweep(c, &spec, tol.solver.backend(), quiet);
+    let r = match res {
+        Ok(r) => r,
+        Err(e) => {
+            let why = format!("the .dc sweep failed after {} points", seen.len());
+            if !seen.is_empty() {
+                write_points(
+                    out,
+                    format,
+                    &title,
+                    first,
+                    &names,
+                    Some(last),
+                    &seen,
+                    &row,
+                    Some(&why),
+                )?;
+            }
+            return Err(dc_failure(c, e, "the .dc sweep"));
         }
-        csv.write_record(&row).expect("in-memory");
-    }
-    emit(output, &csv.into_inner().expect("in-memory"))?;
+    };
+    let partial = broke.then(|| format!("interrupted after {} points", r.points.len()));
+    write_points(
+        out,
+        format,
+        &title,
+        first,
+        &names,
+        Some(last),
+        &r.points,
+        &row,
+        partial.as_deref(),
+    )?;
+
     if !quiet {
         eprint!("{}", summary(&r, &format!(".dc {source}")));
         eprint!("{}", pin_notes(c, &r.first));
@@ -260,6 +479,11 @@ pub fn run_dot_dc(path: &Path, output: Option<&Path>, tol: &Tolerances, quiet: b
                 num(f.response)
             );
         }
+    }
+    if let Some(p) = partial {
+        return Err(Failure::Interrupted(format!(
+            "{p}; the points computed so far were written, marked partial\n"
+        )));
     }
     Ok(())
 }

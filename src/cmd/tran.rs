@@ -3,17 +3,31 @@
 use crate::cli::TranArgs;
 use crate::cmd::op::dc_failure;
 use crate::load::load;
-use crate::out::{emit, CmdResult, Failure};
+use crate::out::{check_distinct, emit, CmdResult, Failure, Output, Polling};
+use crate::plot::{Figure, TranFig};
+use crate::raw::{Column, Format, Table, VarType};
 use serde::Serialize;
 use sncircuit_analysis::{clusters, Cluster};
 use sncircuit_model::family::num;
 use sncircuit_model::{Analysis, Circuit};
-use sncircuit_solve::tran::{transient, Stop, TranError, TranResult, TranSpec, TranStats};
+use sncircuit_solve::tran::{
+    transient_observed, Sample, Stop, TranError, TranResult, TranSpec, TranStats,
+};
 use std::fmt::Write as _;
+use std::ops::ControlFlow;
 
 #[derive(Serialize)]
 struct Summary<'a> {
+    /// docs/output.md: the JSON schema's version.
+    schema_version: u32,
+    command: &'static str,
     file: String,
+    /// The output file (`-` for standard output).
+    output: String,
+    /// Why the rows stop early (interrupted, diverged), or null.
+    partial: Option<String>,
+    /// Rows written to the output.
+    rows_written: usize,
     tstart: f64,
     tstop: f64,
     final_time: f64,
@@ -68,6 +82,14 @@ fn parse_ic(c: &Circuit, items: &[String]) -> Result<Vec<(usize, f64)>, Failure>
 }
 
 pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
+    // Output paths first: a typo must not cost the run.
+    check_distinct(&[
+        ("-o", a.output.as_deref()),
+        ("--plot", a.view.plot.as_deref()),
+    ])?;
+    if let Some(p) = &a.view.plot {
+        crate::plot::check_extension(p)?;
+    }
     let mut l = load(&a.netlist, quiet)?;
     super::apply_tolerances(&mut l.circuit.options, &a.tol)?;
     let c = &l.circuit;
@@ -121,6 +143,24 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     if record.is_empty() {
         record = (0..c.nodes.len()).collect();
     }
+    // Every output is opened (checked) before the work starts.
+    let inputs = crate::out::inputs(&l.parsed);
+    let inputs: Vec<&std::path::Path> = inputs.iter().map(|p| p.as_path()).collect();
+    let out = Output::open(a.output.as_deref(), &inputs)?;
+    let plot_out = match &a.view.plot {
+        Some(p) => Some(Output::open(Some(p), &inputs)?),
+        None => None,
+    };
+    let format = Format::of(a.output.as_deref(), a.view.raw_format);
+    let mut cols = vec![Column::new("time", "time", VarType::Time)];
+    cols.extend(record.iter().map(|&k| Column::node(&c.nodes[k].name)));
+    let mut table = Table::start(
+        out,
+        format,
+        &format!("sncircuit tran {}", a.netlist.display()),
+        "Transient Analysis",
+        &cols,
+    )?;
     // Initial state: .ic / --ic (nodes without one start at 0 V, as SPICE's uic),
     // otherwise the DC operating point.
     let overrides = parse_ic(c, &a.ic)?;
@@ -146,18 +186,111 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         every_step: a.steps,
         steady: a.steady,
     };
-    let r = match transient(c, &spec, a.tol.solver.backend()) {
-        Ok(r) => r,
-        Err(TranError::StepTooSmall { time, step, detail }) => {
-            return Err(Failure::NoConvergence(format!(
-                "error: the transient stopped at t = {time:e}: timestep too small (h = {step:e}){detail}\n  = help: check for edges whose current is not defined there, or loosen .options reltol\n"
-            )))
-        }
-        Err(e) => return Err(Failure::NoConvergence(format!("error: the transient failed: {e}\n"))),
+    // Rows go to the file as they are computed (memory does not grow with
+    // the number of points), to the picture's buffer when --plot is given,
+    // and drive the progress bar; Ctrl-C stops at the next row.
+    let pb = crate::progress::bar(1000, "tran", quiet);
+    let mut plot_rows: Option<(Vec<f64>, Vec<Vec<f64>>)> = plot_out
+        .as_ref()
+        .map(|_| (Vec::new(), vec![Vec::new(); record.len()]));
+    let mut write_error: Option<Failure> = None;
+    let mut last_time = f64::NAN;
+    let mut vals = Vec::with_capacity(record.len() + 1);
+    let result = {
+        let _polling = Polling::start();
+        let mut observe = |s: Sample<'_>| -> ControlFlow<()> {
+            vals.clear();
+            vals.push(s.time);
+            vals.extend_from_slice(s.row);
+            if let Err(e) = table.row(&vals) {
+                write_error = Some(e);
+                return ControlFlow::Break(());
+            }
+            last_time = s.time;
+            if let Some((t, tr)) = plot_rows.as_mut() {
+                t.push(s.time);
+                for (k, v) in s.row.iter().enumerate() {
+                    tr[k].push(*v);
+                }
+            }
+            let span = (s.tstop - s.tstart).max(1e-300);
+            pb.set_position(((s.time - s.tstart) / span * 1000.0).clamp(0.0, 1000.0) as u64);
+            if crate::out::interrupted() {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        };
+        transient_observed(c, &spec, a.tol.solver.backend(), Some(&mut observe))
     };
-    let csv = to_csv(c, &record, &r);
-    let summary = summarize(c, &a, &r, tstart, tstop, how);
-    emit(a.output.as_deref(), &csv)?;
+    pb.finish_and_clear();
+    if let Some(e) = write_error {
+        return Err(e);
+    }
+    let draw = |plot_rows: Option<(Vec<f64>, Vec<Vec<f64>>)>, partial: Option<&str>| {
+        if let (Some(o), Some((times, traces))) = (plot_out, plot_rows) {
+            let mut title = format!("transient of {}", a.netlist.display());
+            if let Some(p) = partial {
+                title.push_str(&format!(" — partial: {p}"));
+            }
+            let fig = Figure::Tran(TranFig {
+                title,
+                times,
+                names: record.iter().map(|&k| c.nodes[k].name.clone()).collect(),
+                traces,
+                cluster_tol: c.options.cluster_tol,
+                ..TranFig::default()
+            });
+            crate::plot::write(o, &fig)
+        } else {
+            Ok(())
+        }
+    };
+    let r = match result {
+        Ok(r) => r,
+        Err(e) => {
+            let (why, msg) = match e {
+                TranError::StepTooSmall { time, step, detail } => (
+                    format!("timestep too small at t = {}", num(time)),
+                    format!("error: the transient stopped at t = {time:e}: timestep too small (h = {step:e}){detail}\n  = help: check for edges whose current is not defined there, or loosen .options reltol\n"),
+                ),
+                e => (
+                    "the transient failed".to_string(),
+                    format!("error: the transient failed: {e}\n"),
+                ),
+            };
+            let n = table.points();
+            if n > 0 {
+                table.finish(Some(&why))?;
+                draw(plot_rows, Some(&why))?;
+            }
+            let note = if n > 0 {
+                format!(
+                    "  = note: the {n} rows computed up to t = {} were written to {}, marked partial\n",
+                    num(last_time),
+                    a.output.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "standard output".into())
+                )
+            } else {
+                String::new()
+            };
+            return Err(Failure::NoConvergence(format!("{msg}{note}")));
+        }
+    };
+    let partial = match &r.stop {
+        Stop::Interrupted { time } => Some(format!("interrupted at t = {}", num(*time))),
+        Stop::Diverged { time, .. } => Some(format!("diverged at t = {}", num(*time))),
+        _ => None,
+    };
+    let rows_written = table.points();
+    table.finish(partial.as_deref())?;
+    draw(plot_rows, partial.as_deref())?;
+    let mut summary = summarize(c, &a, &r, tstart, tstop, how, partial.clone(), rows_written);
+    if partial.is_some() {
+        summary.0.push_str(&format!(
+            "  partial: {} rows written, marked partial in the output\n",
+            rows_written
+        ));
+    }
     let to_file = a.output.as_ref().is_some_and(|p| p.as_os_str() != "-");
     match (&a.json, to_file) {
         (true, true) => emit(None, summary.1.as_bytes())?,
@@ -167,6 +300,12 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
                 eprint!("{}", summary.0)
             }
         }
+    }
+    if let Stop::Interrupted { time } = &r.stop {
+        return Err(Failure::Interrupted(format!(
+            "interrupted at t = {}; the {rows_written} rows computed so far were written, marked partial\n",
+            num(*time)
+        )));
     }
     if let Stop::Diverged { time, .. } = &r.stop {
         return Err(crate::out::Failure::Diverged(format!(
@@ -178,20 +317,7 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     Ok(())
 }
 
-fn to_csv(c: &Circuit, record: &[usize], r: &TranResult) -> Vec<u8> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    let mut head = vec!["time".to_string()];
-    head.extend(record.iter().map(|&k| format!("V({})", c.nodes[k].name)));
-    w.write_record(&head).expect("in-memory");
-    for (t, row) in r.times.iter().zip(&r.rows) {
-        let mut rec = Vec::with_capacity(row.len() + 1);
-        rec.push(num(*t));
-        rec.extend(row.iter().map(|v| num(*v)));
-        w.write_record(&rec).expect("in-memory");
-    }
-    w.into_inner().expect("in-memory")
-}
-
+#[allow(clippy::too_many_arguments)]
 fn summarize(
     c: &Circuit,
     a: &TranArgs,
@@ -199,6 +325,8 @@ fn summarize(
     tstart: f64,
     tstop: f64,
     how: &'static str,
+    partial: Option<String>,
+    rows_written: usize,
 ) -> (String, String) {
     let tol = c.options.cluster_tol;
     let cl: Vec<Cluster> = clusters(&r.final_potentials, tol);
@@ -228,6 +356,7 @@ fn summarize(
             Stop::Completed => "completed".to_string(),
             Stop::SteadyState { time } => format!("steady state at t = {}", num(*time)),
             Stop::Diverged { time, .. } => format!("DIVERGED at t = {}", num(*time)),
+            Stop::Interrupted { time } => format!("INTERRUPTED at t = {}", num(*time)),
         }
     );
     let st = &r.stats;
@@ -308,7 +437,16 @@ fn summarize(
         let _ = writeln!(s, "  final: {}", fp.join(" "));
     }
     let j = Summary {
+        schema_version: crate::out::SCHEMA_VERSION,
+        command: "tran",
         file: a.netlist.display().to_string(),
+        output: a
+            .output
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_else(|| "-".into()),
+        partial,
+        rows_written,
         tstart,
         tstop,
         final_time: r.final_time,

@@ -119,11 +119,36 @@ fn response(dc: &Dc, p: SweepParam, flows: &[f64], y: &[f64], c: &Circuit) -> f6
     }
 }
 
+/// The observer of [`sweep_observed`]: called with every output point as
+/// it is computed; `Break` ends the sweep early (Ctrl-C), returning the
+/// points so far.
+pub type PointObserver<'o> = &'o mut dyn FnMut(&SweepPoint) -> std::ops::ControlFlow<()>;
+
+/// Calls the observer; true when it asked to stop.
+fn notify(observe: &mut Option<PointObserver<'_>>, p: Option<&SweepPoint>) -> bool {
+    match (observe.as_mut(), p) {
+        (Some(f), Some(p)) => f(p).is_break(),
+        _ => false,
+    }
+}
+
 /// Runs a sweep.
 pub fn sweep(
     c: &Circuit,
     spec: &SweepSpec,
     backend: BackendChoice,
+) -> Result<SweepResult, DcError> {
+    sweep_observed(c, spec, backend, None)
+}
+
+/// Runs a sweep, showing each point to `observe` as it is computed (the
+/// points are still returned). A failure after some points returns the
+/// error; the observer has seen the points before it.
+pub fn sweep_observed(
+    c: &Circuit,
+    spec: &SweepSpec,
+    backend: BackendChoice,
+    observe: Option<PointObserver<'_>>,
 ) -> Result<SweepResult, DcError> {
     let prefer: Vec<usize> = match spec.param {
         SweepParam::VSource(i) => c.vsources[i].neg.node().into_iter().collect(),
@@ -142,9 +167,9 @@ pub fn sweep(
     dc.sys.set_param(spec.param, spec.values[0]);
     let first = dc.solve()?;
     if dc.edges.all_monotone {
-        natural(c, &mut dc, spec, first)
+        natural(c, &mut dc, spec, first, observe)
     } else {
-        arclength(c, &mut dc, spec, first)
+        arclength(c, &mut dc, spec, first, observe)
     }
 }
 
@@ -175,6 +200,7 @@ fn natural(
     dc: &mut Dc,
     spec: &SweepSpec,
     first: OpSolution,
+    mut observe: Option<PointObserver<'_>>,
 ) -> Result<SweepResult, DcError> {
     let mut points = Vec::with_capacity(spec.values.len());
     let mut total_iters = first.iterations;
@@ -190,6 +216,7 @@ fn natural(
         first.iterations,
         first.factorizations,
     ));
+    let mut broke = notify(&mut observe, points.last());
     // The last converged points (value, unknowns, edge currents) for the
     // polynomial predictor.
     let mut hist: Vec<(f64, Vec<f64>, Vec<f64>)> = Vec::with_capacity(3);
@@ -197,6 +224,9 @@ fn natural(
     let mut gi = vec![0.0; dc.sys.nedges()];
     push_history(&mut hist, spec.values[0], dc);
     for j in 1..spec.values.len() {
+        if broke {
+            break;
+        }
         let target = spec.values[j];
         let f0 = dc.lin_stats().factorizations;
         let good = dc.state.clone();
@@ -255,6 +285,7 @@ fn natural(
             );
         }
         points.push(record_point(c, dc, spec, target, 0, iters, facts));
+        broke = notify(&mut observe, points.last());
         push_history(&mut hist, target, dc);
     }
     let factorizations = dc.lin_stats().factorizations - f_start;
@@ -332,6 +363,7 @@ fn arclength(
     dc: &mut Dc,
     spec: &SweepSpec,
     first: OpSolution,
+    mut observe: Option<PointObserver<'_>>,
 ) -> Result<SweepResult, DcError> {
     let p = spec.param;
     let vals = &spec.values;
@@ -355,6 +387,7 @@ fn arclength(
         first.iterations,
         first.factorizations,
     )];
+    let mut broke = notify(&mut observe, points.last());
     let f_start = dc.lin_stats().factorizations - first.factorizations;
     let mut total_iters = first.iterations;
     let mut folds = Vec::new();
@@ -588,7 +621,11 @@ fn arclength(
                     r.iterations,
                     r.factorizations,
                 ));
+                broke = broke || notify(&mut observe, points.last());
             }
+        }
+        if broke {
+            break;
         }
         dc.state.x.copy_from_slice(&x1);
         dc.sys.set_param(p, p1);
@@ -613,7 +650,7 @@ fn arclength(
             ));
         }
     }
-    if (cur_p - p_end) * dir < 0.0 {
+    if !broke && (cur_p - p_end) * dir < 0.0 {
         return Err(stuck(
             dc,
             &format!("arclength continuation stopped at {cur_p} after {steps} steps without reaching {p_end}"),

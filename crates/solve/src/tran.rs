@@ -53,6 +53,62 @@ pub enum Stop {
         time: f64,
         nodes: Vec<usize>,
     },
+    /// The observer of [`transient_observed`] asked to stop (Ctrl-C).
+    Interrupted {
+        time: f64,
+    },
+}
+
+/// One output sample, as passed to the observer of [`transient_observed`].
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
+    pub time: f64,
+    /// The recorded potentials (`TranSpec::record`, in that order).
+    pub row: &'a [f64],
+    pub tstart: f64,
+    pub tstop: f64,
+}
+
+/// The observer of [`transient_observed`]: called at every output sample;
+/// `Break` stops the run (`Stop::Interrupted`).
+pub type Observer<'o> = &'o mut dyn FnMut(Sample<'_>) -> std::ops::ControlFlow<()>;
+
+/// Where output samples go: kept in the result, or handed to an observer
+/// (which then owns them: nothing is kept, so memory does not grow with the
+/// number of points).
+struct Sink<'s, 'o> {
+    times: Vec<f64>,
+    rows: Vec<Vec<f64>>,
+    observe: Option<Observer<'o>>,
+    record: &'s [usize],
+    last: Option<f64>,
+    broke: bool,
+    tstart: f64,
+    tstop: f64,
+}
+
+impl Sink<'_, '_> {
+    fn push(&mut self, t: f64, y: &[f64]) {
+        let row: Vec<f64> = self.record.iter().map(|&k| y[k]).collect();
+        self.last = Some(t);
+        match self.observe.as_mut() {
+            Some(f) => {
+                let s = Sample {
+                    time: t,
+                    row: &row,
+                    tstart: self.tstart,
+                    tstop: self.tstop,
+                };
+                if f(s).is_break() {
+                    self.broke = true;
+                }
+            }
+            None => {
+                self.times.push(t);
+                self.rows.push(row);
+            }
+        }
+    }
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -120,6 +176,18 @@ pub fn transient(
     spec: &TranSpec,
     backend: BackendChoice,
 ) -> Result<TranResult, TranError> {
+    transient_observed(c, spec, backend, None)
+}
+
+/// Runs a transient, handing each output sample to `observe` (when given)
+/// instead of keeping it: `TranResult::times`/`rows` then stay empty. Used
+/// to stream rows to a file, draw progress, and stop on Ctrl-C.
+pub fn transient_observed(
+    c: &Circuit,
+    spec: &TranSpec,
+    backend: BackendChoice,
+    observe: Option<Observer<'_>>,
+) -> Result<TranResult, TranError> {
     let sys = System::new_transient(c)?;
     let o = &c.options;
     let tol = Tol {
@@ -172,15 +240,21 @@ pub fn transient(
 
     // History: (t, x) of the last three accepted points.
     let mut hist: Vec<(f64, Vec<f64>)> = vec![(0.0, st.x.clone())];
-    let mut times = Vec::new();
-    let mut rows = Vec::new();
-    let record = |y: &[f64]| -> Vec<f64> { spec.record.iter().map(|&k| y[k]).collect() };
+    let mut sink = Sink {
+        times: Vec::new(),
+        rows: Vec::new(),
+        observe,
+        record: &spec.record,
+        last: None,
+        broke: false,
+        tstart: spec.tstart,
+        tstop: spec.tstop,
+    };
     let mut next_out = 0usize; // index of the next output time
     let out_time = |k: usize| spec.tstart + k as f64 * spec.tstep;
     let n_out = (((spec.tstop - spec.tstart) / spec.tstep) + 1e-9).floor() as usize + 1;
     if spec.every_step || spec.tstart == 0.0 {
-        times.push(0.0);
-        rows.push(record(&y));
+        sink.push(0.0, &y);
         if !spec.every_step {
             next_out = 1;
         }
@@ -405,8 +479,7 @@ pub fn transient(
         let diverged = y_new.iter().any(|v| !(v.abs() <= bound));
         // Outputs inside (t, t_new] (up to the divergence bound).
         if spec.every_step {
-            times.push(t_new);
-            rows.push(record(&y_new));
+            sink.push(t_new, &y_new);
         } else {
             while next_out < n_out && out_time(next_out) <= t_new * (1.0 + 1e-12) {
                 let to = out_time(next_out).min(spec.tstop);
@@ -425,8 +498,7 @@ pub fn transient(
                     break;
                 }
                 if to >= spec.tstart {
-                    times.push(to);
-                    rows.push(record(&yo));
+                    sink.push(to, &yo);
                 }
                 next_out += 1;
             }
@@ -450,6 +522,10 @@ pub fn transient(
             hist.remove(0);
         }
         t = t_new;
+        if sink.broke {
+            stop = Stop::Interrupted { time: t };
+            break;
+        }
         let big: Vec<usize> = (0..nn)
             .filter(|&k| !(y_new[k].abs() <= c.options.divergence))
             .collect();
@@ -461,9 +537,8 @@ pub fn transient(
                     .partial_cmp(&y_new[*a].abs())
                     .unwrap_or(std::cmp::Ordering::Equal)
             });
-            if !spec.every_step && times.last() != Some(&t) {
-                times.push(t);
-                rows.push(record(&y_new));
+            if !spec.every_step && sink.last != Some(t) {
+                sink.push(t, &y_new);
             }
             stop = Stop::Diverged {
                 time: t,
@@ -475,9 +550,8 @@ pub fn transient(
             if rate < tl {
                 slow_steps += 1;
                 if slow_steps >= 3 {
-                    if !spec.every_step && times.last() != Some(&t) {
-                        times.push(t);
-                        rows.push(record(&y_new));
+                    if !spec.every_step && sink.last != Some(t) {
+                        sink.push(t, &y_new);
                     }
                     stop = Stop::SteadyState { time: t };
                     break;
@@ -512,8 +586,8 @@ pub fn transient(
     let mut yf = vec![0.0; nn];
     sys.potentials(&st.x, &mut yf);
     Ok(TranResult {
-        times,
-        rows,
+        times: sink.times,
+        rows: sink.rows,
         final_time: t,
         charge_final: charge(&yf),
         final_potentials: yf,
