@@ -5,6 +5,9 @@
 //! a machine without system fonts still gets labelled PNGs.
 //!
 //! - [`SweepFig`]: μ̄(ζ) of `dc sweep`, coloured by branch, folds marked.
+//!
+//! Labels write ψ̄, μ̄ and ψ_k̂ as ψ_eq, μ_eq and ψ_k: the font draws
+//! combining accents (U+0304, U+0302) beside the letter, not over it.
 //! - [`TranFig`]: potentials against time, every trace coloured by the
 //!   cluster its final value falls in (the legend and the right-hand labels
 //!   name clusters, not nodes, so 100+ traces stay readable), the agreement
@@ -148,20 +151,26 @@ fn draw_sweep<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &SweepFig) -
         .map_err(e)?;
     let nb = f.branch.iter().copied().max().unwrap_or(0) + 1;
     for b in 0..nb {
-        let pts: Vec<(f64, f64)> = f
-            .zeta
-            .iter()
-            .zip(&f.mu)
-            .zip(f.branch.iter().chain(std::iter::repeat(&0)))
-            .filter(|(_, br)| **br == b)
-            .map(|((z, m), _)| (*z, *m))
+        // A branch runs from the fold before it to the fold after it.
+        let before = b.checked_sub(1).and_then(|i| f.folds.get(i).copied());
+        let pts: Vec<(f64, f64)> = before
+            .into_iter()
+            .chain(
+                f.zeta
+                    .iter()
+                    .zip(&f.mu)
+                    .zip(f.branch.iter().chain(std::iter::repeat(&0)))
+                    .filter(|(_, br)| **br == b)
+                    .map(|((z, m), _)| (*z, *m)),
+            )
+            .chain(f.folds.get(b).copied().filter(|_| b + 1 < nb))
             .filter(|(z, m)| z.is_finite() && m.is_finite())
             .collect();
         let c = color(b);
         let label = if nb == 1 {
-            "μ̄(ζ): flow into the two-terminal network".to_string()
+            "μ_eq(ζ): flow into the two-terminal network".to_string()
         } else {
-            format!("μ̄(ζ), branch {b}")
+            format!("μ_eq(ζ), branch {b}")
         };
         ch.draw_series(LineSeries::new(pts, c.stroke_width(2)))
             .map_err(e)?
@@ -360,7 +369,7 @@ fn draw_criterion<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Criteri
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(e)?;
     ch.configure_mesh()
-        .x_desc("ζ, the tension of edge k̂ (V)")
+        .x_desc("ζ, the tension of edge k (V)")
         .y_desc("flow (A)")
         .label_style((FAMILY, 15))
         .axis_desc_style((FAMILY, 17))
@@ -369,34 +378,37 @@ fn draw_criterion<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Criteri
     let good = RGBColor(44, 160, 44);
     let badc = RGBColor(214, 39, 40);
     let holds = criterion_signs(&f.zeta, &f.psibar, &f.psik);
+    let finite = |k: usize| f.zeta[k].is_finite() && f.psibar[k].is_finite() && neg[k].is_finite();
+    // One polygon per run of segments with the same verdict: ψ_eq forward,
+    // −ψ_k back (per-segment polygons leave seams where they overlap).
     let mut seen = (false, false);
-    for k in 1..f.zeta.len() {
-        let q = [
-            (f.zeta[k - 1], f.psibar[k - 1]),
-            (f.zeta[k], f.psibar[k]),
-            (f.zeta[k], neg[k]),
-            (f.zeta[k - 1], neg[k - 1]),
-        ];
-        if q.iter().any(|(a, b)| !a.is_finite() || !b.is_finite()) {
+    let mut k = 1;
+    while k < f.zeta.len() {
+        if !(finite(k - 1) && finite(k)) {
+            k += 1;
             continue;
         }
         let ok = holds[k - 1] && holds[k];
+        let start = k - 1;
+        while k < f.zeta.len() && finite(k) && (holds[k - 1] && holds[k]) == ok {
+            k += 1;
+        }
+        let end = k - 1;
+        let mut poly: Vec<(f64, f64)> = (start..=end).map(|j| (f.zeta[j], f.psibar[j])).collect();
+        poly.extend((start..=end).rev().map(|j| (f.zeta[j], neg[j])));
         let c = if ok { good } else { badc };
         let s = ch
-            .draw_series(std::iter::once(Polygon::new(
-                q.to_vec(),
-                c.mix(0.25).filled(),
-            )))
+            .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.25).filled())))
             .map_err(e)?;
         if ok && !seen.0 {
             seen.0 = true;
-            s.label("criterion holds: (ψ_k̂ + ψ̄)·ζ ≥ 0")
+            s.label("criterion holds: (ψ_k + ψ_eq)·ζ ≥ 0")
                 .legend(move |(x, y)| {
                     Rectangle::new([(x, y - 6), (x + 24, y + 6)], good.mix(0.35).filled())
                 });
         } else if !ok && !seen.1 {
             seen.1 = true;
-            s.label("criterion fails: (ψ_k̂ + ψ̄)·ζ < 0")
+            s.label("criterion fails: (ψ_k + ψ_eq)·ζ < 0")
                 .legend(move |(x, y)| {
                     Rectangle::new([(x, y - 6), (x + 24, y + 6)], badc.mix(0.35).filled())
                 });
@@ -418,7 +430,11 @@ fn draw_criterion<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Criteri
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], blue.stroke_width(2)));
     ch.draw_series(LineSeries::new(line(&neg), orange.stroke_width(2)))
         .map_err(e)?
-        .label(format!("−ψ_k̂(ζ), edge {}", f.edge_label))
+        .label(if f.edge_label.is_empty() {
+            "−ψ_k(ζ), the edge k".to_string()
+        } else {
+            format!("−ψ_k(ζ), edge k = {}", f.edge_label)
+        })
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], orange.stroke_width(2)));
     ch.configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)
@@ -535,13 +551,13 @@ mod tests {
             zeta: z.clone(),
             psibar: cube,
             psik: lin,
-            psibar_label: "ψ̄ between p and q".into(),
+            psibar_label: "ψ_eq between p and q".into(),
             edge_label: "e1".into(),
         });
         let svg = String::from_utf8(render(&fig, false).unwrap()).unwrap();
         assert!(svg.contains("criterion holds"), "legend missing");
         assert!(svg.contains("criterion fails"), "legend missing");
-        assert!(svg.contains("edge e1"));
+        assert!(svg.contains("edge k = e1"));
         let png = render(&fig, true).unwrap();
         assert_eq!(&png[1..4], b"PNG");
     }

@@ -105,6 +105,9 @@ pub struct Table {
     header: Option<(String, String)>,
     held: Option<Vec<u8>>,
     buf: String,
+    /// The header, written with the first row (or at the end): a run that
+    /// fails before its first row writes nothing, not even to stdout.
+    pending: Option<Vec<u8>>,
 }
 
 fn pad(s: &str, w: usize) -> String {
@@ -178,13 +181,13 @@ impl Table {
             header: None,
             held: None,
             buf: String::new(),
+            pending: None,
             out,
         };
         match format {
             Format::Csv => {
                 let head: Vec<String> = cols.iter().map(|c| csv_field(&c.csv)).collect();
-                let line = format!("{}\n", head.join(","));
-                t.write(line.as_bytes())?;
+                t.pending = Some(format!("{}\n", head.join(",")).into_bytes());
             }
             Format::Raw(enc) => {
                 let before = "Title: ";
@@ -209,7 +212,7 @@ impl Table {
                         pad(title, TITLE_WIDTH),
                         pad("0", COUNT_WIDTH)
                     );
-                    t.write(h.as_bytes())?;
+                    t.pending = Some(h.into_bytes());
                 } else {
                     t.header = Some((mid, vars));
                     t.held = Some(Vec::new());
@@ -220,6 +223,9 @@ impl Table {
     }
 
     fn write(&mut self, b: &[u8]) -> Result<(), Failure> {
+        if let Some(p) = self.pending.take() {
+            self.write(&p)?;
+        }
         if let Some(h) = &mut self.held {
             h.extend_from_slice(b);
             return Ok(());
@@ -276,6 +282,7 @@ impl Table {
     /// Ends the table; `partial` (why the run stopped early) is recorded in
     /// the file. Commits the output.
     pub fn finish(mut self, partial: Option<&str>) -> Result<(), Failure> {
+        self.write(&[])?;
         let title = match partial {
             Some(why) => format!("{} (partial: {why})", self.title),
             None => self.title.clone(),

@@ -53,8 +53,8 @@ pub fn run(
             zeta: d.columns[z].clone(),
             psibar: d.columns[b].clone(),
             psik: d.columns[k].clone(),
-            psibar_label: "ψ̄(ζ), the rest of the network".into(),
-            edge_label: "k̂".into(),
+            psibar_label: "ψ_eq(ζ), the equivalent edge function of the rest".into(),
+            edge_label: String::new(),
         })
     } else if let (Some(z), Some(m)) = (col("zeta"), col("mu")) {
         let branch: Vec<usize> = match col("branch") {
