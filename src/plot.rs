@@ -302,7 +302,12 @@ fn draw_tran<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) -> 
             )
         };
         ch.draw_series(std::iter::once(PathElement::new(
-            vec![(x0, c.value), (x1, c.value)],
+            if cl.len() <= 10 {
+                // A short mark where the traces end, not across the picture.
+                vec![(x1 - 0.12 * (x1 - x0), c.value), (x1, c.value)]
+            } else {
+                vec![(x1, c.value), (x1, c.value)]
+            },
             col.stroke_width(1),
         )))
         .map_err(e)?

@@ -525,8 +525,7 @@ fn read_raw(path: &Path, bytes: &[u8]) -> Result<Data, Failure> {
         }
     } else {
         let text = String::from_utf8_lossy(&bytes[pos..]);
-        let mut k = 0usize;
-        for tok in text.split_whitespace() {
+        for (k, tok) in text.split_whitespace().enumerate() {
             // Each point starts with its index.
             if k % (nvars + 1) != 0 {
                 let v: f64 = tok
@@ -534,7 +533,6 @@ fn read_raw(path: &Path, bytes: &[u8]) -> Result<Data, Failure> {
                     .map_err(|_| bad(path, format!("`{tok}` is not a number")))?;
                 d.columns[k % (nvars + 1) - 1].push(v);
             }
-            k += 1;
         }
         if d.columns[nvars - 1].len() != npoints {
             return Err(bad(

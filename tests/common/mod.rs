@@ -133,7 +133,8 @@ pub fn s(p: &Path) -> &str {
     p.to_str().expect("UTF-8 path")
 }
 
-/// A CSV file of numbers as written by `sncircuit` (no quoting).
+/// A CSV file of numbers as written by `sncircuit` (no quoting; `#`
+/// comment lines, the partial-result marker, are skipped).
 #[derive(Debug, Clone)]
 pub struct Csv {
     pub header: Vec<String>,
@@ -150,7 +151,9 @@ impl Csv {
             .split(',')
             .map(str::to_string)
             .collect();
+        // A run that stopped early ends with `# partial: …` (docs/output.md).
         let rows: Vec<Vec<f64>> = lines
+            .filter(|l| !l.starts_with('#'))
             .enumerate()
             .map(|(k, l)| {
                 let row: Vec<f64> = l
