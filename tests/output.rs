@@ -962,3 +962,89 @@ fn plot_of_many_traces_labels_clusters() {
     let entries = svg.matches("cluster ").count() + svg.matches("agreement").count();
     assert!((1..=12).contains(&entries), "{entries} legend entries");
 }
+
+/// A sweep keeps its points until the end; SIGINT still ends it with exit
+/// 130 and the points so far written, marked partial.
+#[test]
+fn sigint_during_a_sweep_writes_the_points_so_far() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let child = command_in(
+        d,
+        &[
+            "dc", "sweep", "v1", "v4", "-100", "100", "--points", "5000000", "-o", "s.csv",
+        ],
+    )
+    .stdout(std::process::Stdio::null())
+    .stderr(std::process::Stdio::piped())
+    .spawn()
+    .unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    let st = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    let text = std::fs::read_to_string(d.join("s.csv")).unwrap();
+    let last = text.lines().last().unwrap();
+    let n: usize = last
+        .strip_prefix("# partial: interrupted after ")
+        .and_then(|r| r.strip_suffix(" points"))
+        .unwrap_or_else(|| panic!("{last}"))
+        .parse()
+        .unwrap();
+    let csv = Csv::parse(&text);
+    assert_eq!(csv.rows.len(), n);
+    assert!(n > 10 && n < 5_000_000, "{n} points");
+    // The points are the grid's first n: ζ_k = −100 + k·200/(5·10⁶ − 1).
+    let z = csv.column("zeta");
+    for (k, v) in z.iter().enumerate().step_by(97) {
+        let want = -100.0 + k as f64 * 200.0 / 4_999_999.0;
+        assert!((v - want).abs() < 1e-9, "zeta[{k}] = {v}");
+    }
+    assert!(temp_files(d).is_empty());
+}
+
+/// A rawfile to something that cannot seek (a FIFO named *.raw) is held
+/// in memory and written whole, with the right point count.
+#[test]
+fn rawfile_to_a_fifo_has_its_point_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let fifo = d.join("p.raw");
+    let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+    if !made.map(|s| s.success()).unwrap_or(false) {
+        eprintln!("skipping: mkfifo is not available");
+        return;
+    }
+    let f2 = fifo.clone();
+    let reader = std::thread::spawn(move || std::fs::read(f2).unwrap());
+    run_in(
+        d,
+        &[
+            "-q",
+            "tran",
+            s(&paper("sec5.cir")),
+            "--tstop",
+            "2",
+            "-o",
+            "p.raw",
+            "--raw-format",
+            "ascii",
+        ],
+    )
+    .ok();
+    let bytes = reader.join().unwrap();
+    let text = String::from_utf8(bytes).unwrap();
+    assert!(text.contains("\nNo. Points: 201\n"), "{}", &text[..300]);
+    // 201 points of 12 variables: 201 index lines.
+    assert_eq!(
+        text.lines()
+            .filter(|l| l.starts_with(' ') && l.contains('\t'))
+            .count(),
+        201
+    );
+}
