@@ -86,7 +86,7 @@ pub enum Command {
         sweep: Option<DcCommand>,
         /// A netlist with a `.dc` card to run.
         netlist: Option<PathBuf>,
-        /// Output CSV (default: standard output).
+        /// Output file: CSV, or an ngspice rawfile when it ends in `.raw` (default: CSV on standard output).
         #[arg(short, long)]
         output: Option<PathBuf>,
         #[command(flatten)]
