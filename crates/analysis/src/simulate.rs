@@ -84,7 +84,7 @@ pub fn simulate(c: &Circuit, report: &Report, cfg: &SimConfig) -> Result<Observa
                 .map(|&k| c.nodes[k].name.clone())
                 .collect(),
         ),
-        Stop::Completed => (Outcome::NotSteady, r.final_time, vec![]),
+        Stop::Completed | Stop::Interrupted { .. } => (Outcome::NotSteady, r.final_time, vec![]),
     };
     let tol = c.options.cluster_tol;
     let cl: Vec<NamedCluster> = if outcome == Outcome::Diverged {
