@@ -132,8 +132,10 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         }
         (y, "initial conditions")
     } else {
-        let op = sncircuit_solve::op::operating_point(c, a.tol.solver.backend())
-            .map_err(|e| dc_failure(c, e, "the initial operating point"))?;
+        // With the waveforms at t = 0, as SPICE's transient operating point.
+        let c0 = c.sources_at(0.0, tstep, tstop);
+        let op = sncircuit_solve::op::operating_point(&c0, a.tol.solver.backend())
+            .map_err(|e| dc_failure(&c0, e, "the initial operating point"))?;
         (op.potentials, "DC operating point")
     };
     let spec = TranSpec {

@@ -152,6 +152,16 @@ pub struct Component {
     pub grounded: bool,
 }
 
+/// A time-dependent waveform on source `index` of `kind`
+/// (`Circuit::vsources` or `Circuit::isources`). The source's `value` is its
+/// DC value (what `op` and `.dc` use); the transient follows the waveform.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceWave {
+    pub kind: SourceKind,
+    pub index: usize,
+    pub wave: crate::waveform::Waveform,
+}
+
 #[derive(Debug, Clone, Default)]
 pub struct Circuit {
     pub title: String,
@@ -162,6 +172,8 @@ pub struct Circuit {
     pub isources: Vec<Source>,
     pub analyses: Vec<Analysis>,
     pub options: Options,
+    /// Waveforms of time-dependent sources (PULSE, SIN, EXP, PWL).
+    pub waves: Vec<SourceWave>,
 }
 
 impl Circuit {
@@ -292,6 +304,62 @@ impl Circuit {
             c.edges.remove(k);
         }
         Ok(c)
+    }
+
+    /// A copy whose sources hold their waveforms' values at time `t` (for
+    /// a transient's initial operating point, which SPICE computes with the
+    /// waveforms at t = 0, not with the DC values). `tstep`/`tstop` fill the
+    /// waveforms' defaults.
+    pub fn sources_at(&self, t: f64, tstep: f64, tstop: f64) -> Circuit {
+        let mut c = self.clone();
+        for w in &self.waves {
+            let v = w.wave.resolve(tstep, tstop).value(t);
+            let list = match w.kind {
+                SourceKind::Voltage => &mut c.vsources,
+                SourceKind::Current => &mut c.isources,
+            };
+            if let Some(s) = list.get_mut(w.index) {
+                s.value = v;
+            }
+        }
+        c
+    }
+
+    /// Whether the deck stays inside the paper's model (every node a
+    /// grounded capacitor with C > 0, edges ψ with ψ(0) = 0, constant
+    /// sources), and if not, why. The theory's verdicts (sign classes,
+    /// Theorems 1–2, the clusters of Corollaries 1–7) hold only inside it.
+    pub fn in_paper_model(&self) -> Result<(), String> {
+        if let Some(w) = self.waves.first() {
+            let list = match w.kind {
+                SourceKind::Voltage => &self.vsources,
+                SourceKind::Current => &self.isources,
+            };
+            let name = list.get(w.index).map_or("?", |s| s.name.as_str());
+            let more = self.waves.len() - 1;
+            return Err(format!(
+                "source `{name}` is time-dependent ({}){}: the paper's networks have constant inputs",
+                w.wave.keyword().to_ascii_uppercase(),
+                if more > 0 {
+                    format!(" and {more} more")
+                } else {
+                    String::new()
+                }
+            ));
+        }
+        if let Some(n) = self.nodes.iter().find(|n| n.capacitance == 0.0) {
+            return Err(format!(
+                "node `{}` has zero capacitance: the paper's nodes are integrators with C > 0",
+                n.name
+            ));
+        }
+        if let Some(e) = self.edges.iter().find(|e| e.func.eval(0.0) != 0.0) {
+            return Err(format!(
+                "edge `{}` has ψ(0) ≠ 0: the paper's edge functions vanish at zero tension",
+                e.name
+            ));
+        }
+        Ok(())
     }
 
     /// Total capacitance-weighted sum Σ C_i y_i of a potential vector.

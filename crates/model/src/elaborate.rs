@@ -5,6 +5,7 @@
 use crate::circuit::*;
 use crate::expr::{self, follow_on, Compiler, Funcs, ProbeScope, Recognised};
 use crate::family::{self, linear::Linear, power::Power, pwl::Pwl, EdgeFn, ParamSpec};
+use crate::waveform::Waveform;
 use sncircuit_netlist::ast::*;
 use sncircuit_netlist::{suggest, Diagnostic, Parsed, SourceMap, Span};
 use std::collections::{HashMap, HashSet};
@@ -30,6 +31,7 @@ pub mod codes {
     pub const MISSING_PARAMETER: &str = "E0224";
     pub const TABLE_FILE: &str = "E0226";
     pub const NO_NODES: &str = "E0227";
+    pub const BAD_WAVEFORM: &str = "E0240";
     pub const PSI0: &str = "W0201";
     pub const NO_EDGE: &str = "W0202";
     pub const UNKNOWN_OPTION: &str = "W0203";
@@ -704,8 +706,16 @@ impl<'a> Elab<'a> {
                 Ok(())
             }
             ElementKind::V | ElementKind::I => {
-                let v = el.value.as_ref().expect("parser guarantees a value");
-                let value = self.constant(v, "the source value")?;
+                let wave = match &el.wave {
+                    Some(w) => Some(self.waveform(w)?),
+                    None => None,
+                };
+                // SPICE: `op` and `.dc` use the DC value, or the waveform at t = 0.
+                let value = match (&el.value, &wave) {
+                    (Some(v), _) => self.constant(v, "the source value")?,
+                    (None, Some(w)) => w.initial(),
+                    (None, None) => unreachable!("parser guarantees a value or a waveform"),
+                };
                 if a == b {
                     let d = Diagnostic::error(
                         codes::SHORTED,
@@ -728,14 +738,90 @@ impl<'a> Elab<'a> {
                     value,
                     span: el.span,
                 };
-                if el.kind == ElementKind::V {
-                    self.circuit.vsources.push(s);
+                let (kind, list) = if el.kind == ElementKind::V {
+                    (SourceKind::Voltage, &mut self.circuit.vsources)
                 } else {
-                    self.circuit.isources.push(s);
+                    (SourceKind::Current, &mut self.circuit.isources)
+                };
+                list.push(s);
+                let index = list.len() - 1;
+                if let Some(wave) = wave {
+                    self.circuit.waves.push(SourceWave { kind, index, wave });
                 }
                 Ok(())
             }
         }
+    }
+
+    /// A source's waveform with its arguments evaluated and checked.
+    fn waveform(&self, w: &WaveSpec) -> Result<Waveform, Diagnostic> {
+        let mut a = Vec::with_capacity(w.args.len());
+        for e in &w.args {
+            a.push(self.constant(e, "a waveform value")?);
+        }
+        let get = |k: usize| a.get(k).copied();
+        let wave = match w.kind {
+            WaveKind::Pulse => Waveform::Pulse {
+                v1: a[0],
+                v2: a[1],
+                td: get(2).unwrap_or(0.0),
+                tr: get(3),
+                tf: get(4),
+                pw: get(5),
+                per: get(6),
+                np: get(7),
+            },
+            WaveKind::Sin => Waveform::Sin {
+                vo: a[0],
+                va: a[1],
+                freq: get(2),
+                td: get(3).unwrap_or(0.0),
+                theta: get(4).unwrap_or(0.0),
+                phase: get(5).unwrap_or(0.0),
+            },
+            WaveKind::Exp => Waveform::Exp {
+                v1: a[0],
+                v2: a[1],
+                td1: get(2).unwrap_or(0.0),
+                tau1: get(3),
+                td2: get(4),
+                tau2: get(5),
+            },
+            WaveKind::Pwl => {
+                let mut repeat = None;
+                let mut td = 0.0;
+                for p in &w.params {
+                    let v = self.constant(&p.value, &format!("`{}=`", p.name.text))?;
+                    if p.name.text == "r" {
+                        repeat = Some(v);
+                    } else {
+                        td = v;
+                    }
+                }
+                Waveform::Pwl {
+                    points: a.chunks(2).map(|c| (c[0], c[1])).collect(),
+                    repeat,
+                    td,
+                }
+            }
+        };
+        wave.check().map_err(|msg| {
+            Diagnostic::error(
+                codes::BAD_WAVEFORM,
+                format!("{}: {msg}", w.kind.keyword().to_ascii_uppercase()),
+            )
+            .at(w.span)
+            .label("out of range")
+            .help(match w.kind {
+                WaveKind::Pulse => "write PULSE(v1 v2 td tr tf pw per) with times ≥ 0",
+                WaveKind::Sin => "write SIN(vo va freq td theta phase) with freq, td ≥ 0",
+                WaveKind::Exp => "write EXP(v1 v2 td1 tau1 td2 tau2) with times ≥ 0",
+                WaveKind::Pwl => {
+                    "write PWL(t1 v1 t2 v2 …) with non-decreasing times; r= names one of them"
+                }
+            })
+        })?;
+        Ok(wave)
     }
 
     fn check_edge_terms(&self, el: &Element, a: Term, b: Term) -> Result<(), Diagnostic> {

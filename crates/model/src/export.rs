@@ -98,24 +98,33 @@ pub fn to_ngspice(c: &Circuit, opts: &ExportOptions) -> String {
         let name = spice_name('b', &e.name, &mut used);
         let _ = writeln!(out, "{name} {a} {b} I={{{expr}}}");
     }
-    for s in &c.vsources {
+    // A time-dependent source keeps its waveform after the DC value.
+    let wave = |kind: crate::SourceKind, k: usize| {
+        c.waves
+            .iter()
+            .find(|w| w.kind == kind && w.index == k)
+            .map_or(String::new(), |w| format!(" {}", w.wave.spice()))
+    };
+    for (k, s) in c.vsources.iter().enumerate() {
         let name = spice_name('v', &s.name, &mut used);
         let _ = writeln!(
             out,
-            "{name} {} {} DC {}",
+            "{name} {} {} DC {}{}",
             c.term_name(s.pos),
             c.term_name(s.neg),
-            num(s.value)
+            num(s.value),
+            wave(crate::SourceKind::Voltage, k)
         );
     }
-    for s in &c.isources {
+    for (k, s) in c.isources.iter().enumerate() {
         let name = spice_name('i', &s.name, &mut used);
         let _ = writeln!(
             out,
-            "{name} {} {} DC {}",
+            "{name} {} {} DC {}{}",
             c.term_name(s.pos),
             c.term_name(s.neg),
-            num(s.value)
+            num(s.value),
+            wave(crate::SourceKind::Current, k)
         );
     }
     let ics: Vec<String> = c

@@ -30,6 +30,7 @@ pub mod export;
 pub mod expr;
 pub mod family;
 pub mod gen;
+pub mod waveform;
 
 pub use circuit::*;
 pub use elaborate::{elaborate, Elaborated};

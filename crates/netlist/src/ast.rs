@@ -93,6 +93,41 @@ pub struct Element {
     /// For `R`: a model name instead of a value.
     pub model: Option<Name>,
     pub params: Vec<Param>,
+    /// For `V` and `I`: a PULSE, SIN, EXP or PWL waveform (`value` is then
+    /// the DC value, if the card gives one).
+    pub wave: Option<WaveSpec>,
+    pub span: Span,
+}
+
+/// A source waveform's keyword.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaveKind {
+    Pulse,
+    Sin,
+    Exp,
+    Pwl,
+}
+
+impl WaveKind {
+    pub fn keyword(self) -> &'static str {
+        match self {
+            WaveKind::Pulse => "pulse",
+            WaveKind::Sin => "sin",
+            WaveKind::Exp => "exp",
+            WaveKind::Pwl => "pwl",
+        }
+    }
+}
+
+/// `PULSE(…)`, `SIN(…)`, `EXP(…)` or `PWL(…) [r=…] [td=…]` on a source.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WaveSpec {
+    pub kind: WaveKind,
+    /// The positional arguments, in order.
+    pub args: Vec<Expr>,
+    /// `r=` and `td=` (PWL only).
+    pub params: Vec<Param>,
+    /// The keyword and its arguments.
     pub span: Span,
 }
 

@@ -718,6 +718,309 @@ impl Parser {
         }
     }
 
+    /// The value part of a V or I card: `[DC] v` or `DC=v`, at most one
+    /// waveform `PULSE(…)`, `SIN(…)`, `EXP(…)`, `PWL(…) [r=…] [td=…]`
+    /// (parentheses optional, commas optional), and an `AC mag [phase]`
+    /// part that is ignored with a warning. Any order, as ngspice.
+    fn source_spec(
+        &mut self,
+        cx: &CardCtx,
+        el: &mut Element,
+        rest: &[Tok],
+        letter: &str,
+    ) -> Result<(), Diagnostic> {
+        let card = cx.card;
+        let name = el.name.text.clone();
+        let kw = |t: &Tok| t.word().map(str::to_ascii_lowercase);
+        let is_val = |t: &Tok| match &t.kind {
+            TokKind::Word(w) => lex::number_prefix(w).is_some(),
+            TokKind::Expr { .. } => true,
+            _ => false,
+        };
+        let mut i = 0;
+        while i < rest.len() {
+            let t = &rest[i];
+            let k = kw(t);
+            match k.as_deref() {
+                Some("dc") => {
+                    let mut j = i + 1;
+                    if rest.get(j).map(|t| &t.kind) == Some(&TokKind::Eq) {
+                        j += 1;
+                    }
+                    let Some(v) = rest.get(j) else {
+                        return Err(Diagnostic::error(
+                            codes::MISSING_FIELD,
+                            format!("`DC` on {letter} `{name}` has no value"),
+                        )
+                        .at(cx.tspan(t))
+                        .help("write V1 a 0 DC 5"));
+                    };
+                    if el.value.is_some() {
+                        return Err(Diagnostic::error(
+                            codes::EXTRA_TOKENS,
+                            format!("{letter} `{name}` has two DC values"),
+                        )
+                        .at(cx.span(t.lo, v.hi))
+                        .label("second DC value")
+                        .help("give the DC value once: V1 a 0 DC 5"));
+                    }
+                    el.value = Some(cx.value(v, "a source value")?);
+                    i = j + 1;
+                }
+                Some("ac") => {
+                    let mut j = i + 1;
+                    if rest.get(j).map(|t| &t.kind) == Some(&TokKind::Eq) {
+                        j += 1;
+                    }
+                    let mut n = 0;
+                    while n < 2 {
+                        match rest.get(j) {
+                            Some(t) if t.kind == TokKind::Comma => j += 1,
+                            Some(t) if is_val(t) => {
+                                j += 1;
+                                n += 1;
+                            }
+                            _ => break,
+                        }
+                    }
+                    self.error(
+                        Diagnostic::warning(
+                            codes::IGNORED,
+                            format!("the AC part of `{name}` is ignored"),
+                        )
+                        .at(cx.span(t.lo, rest[j.max(i + 1) - 1].hi))
+                        .note("sncircuit runs .op, .dc and .tran; AC analyses are outside its networks"),
+                    );
+                    i = j;
+                }
+                Some(w @ ("pulse" | "sin" | "exp" | "pwl")) => {
+                    let kind = match w {
+                        "pulse" => WaveKind::Pulse,
+                        "sin" => WaveKind::Sin,
+                        "exp" => WaveKind::Exp,
+                        _ => WaveKind::Pwl,
+                    };
+                    if let Some(prev) = &el.wave {
+                        return Err(Diagnostic::error(
+                            codes::EXTRA_TOKENS,
+                            format!("{letter} `{name}` has two waveforms"),
+                        )
+                        .at(cx.tspan(t))
+                        .label(format!(
+                            "already has {}",
+                            prev.kind.keyword().to_ascii_uppercase()
+                        ))
+                        .help("a source has one transient waveform"));
+                    }
+                    let (spec, next) = self.wave(cx, kind, rest, i)?;
+                    el.wave = Some(spec);
+                    i = next;
+                }
+                Some(w @ ("sffm" | "am" | "trnoise" | "trrandom" | "external")) => {
+                    return Err(Diagnostic::error(
+                        codes::UNSUPPORTED_SOURCE,
+                        format!("`{}` sources are not supported", w.to_ascii_uppercase()),
+                    )
+                    .at(cx.tspan(t))
+                    .label("unsupported waveform")
+                    .help("sncircuit sources are DC, PULSE, SIN, EXP or PWL"));
+                }
+                _ if is_val(t) && el.value.is_none() && el.wave.is_none() => {
+                    el.value = Some(cx.value(t, "a source value")?);
+                    i += 1;
+                }
+                _ => {
+                    return Err(Diagnostic::error(
+                        codes::EXTRA_TOKENS,
+                        format!(
+                            "unexpected `{}` in {letter} `{name}`",
+                            &card.text[t.lo..t.hi]
+                        ),
+                    )
+                    .at(cx.span(t.lo, rest.last().unwrap().hi))
+                    .help(
+                        "a source is written V1 n+ n- [DC] value [PULSE(…)|SIN(…)|EXP(…)|PWL(…)]",
+                    ));
+                }
+            }
+        }
+        if el.value.is_none() && el.wave.is_none() {
+            return Err(Diagnostic::error(
+                codes::MISSING_FIELD,
+                format!("{letter} `{name}` has no value"),
+            )
+            .at(card.full_span())
+            .help("write V1 a 0 DC 5 or V1 a 0 PULSE(0 5 1m 1u 1u 1m 2m)"));
+        }
+        Ok(())
+    }
+
+    /// A waveform starting at `rest[i]` (its keyword); returns it and the
+    /// index after it.
+    fn wave(
+        &mut self,
+        cx: &CardCtx,
+        kind: WaveKind,
+        rest: &[Tok],
+        i: usize,
+    ) -> Result<(WaveSpec, usize), Diagnostic> {
+        let kw_tok = &rest[i];
+        let upper = kind.keyword().to_ascii_uppercase();
+        let mut j = i + 1;
+        let paren = rest.get(j).map(|t| &t.kind) == Some(&TokKind::LParen);
+        if paren {
+            j += 1;
+        }
+        let mut args = Vec::new();
+        let mut params = Vec::new();
+        let mut last_hi = rest[j - 1].hi;
+        loop {
+            let Some(t) = rest.get(j) else {
+                if paren {
+                    return Err(
+                        Diagnostic::error(codes::LEX, format!("unclosed `(` in {upper}"))
+                            .at(cx.span(kw_tok.lo, last_hi))
+                            .help(format!("close the argument list: {upper}(…)")),
+                    );
+                }
+                break;
+            };
+            match &t.kind {
+                TokKind::Comma => {
+                    j += 1;
+                    continue;
+                }
+                TokKind::RParen if paren => {
+                    last_hi = t.hi;
+                    j += 1;
+                    break;
+                }
+                _ => {}
+            }
+            // r= and td= (PWL), inside or after the parentheses.
+            if let (Some(w), Some(TokKind::Eq)) = (t.word(), rest.get(j + 1).map(|t| &t.kind)) {
+                let lw = w.to_ascii_lowercase();
+                if kind == WaveKind::Pwl && matches!(lw.as_str(), "r" | "td") {
+                    let Some(v) = rest.get(j + 2) else {
+                        return Err(Diagnostic::error(
+                            codes::BAD_PARAM,
+                            format!("`{lw}=` has no value"),
+                        )
+                        .at(cx.span(t.lo, rest[j + 1].hi))
+                        .help("write PWL(0 0 1m 1) r=0 td=1m"));
+                    };
+                    params.push(Param {
+                        name: cx.name(t).unwrap(),
+                        value: self.wave_value(cx, v)?,
+                    });
+                    last_hi = v.hi;
+                    j += 3;
+                    continue;
+                }
+                if paren {
+                    return Err(Diagnostic::error(
+                        codes::BAD_PARAM,
+                        format!("`{lw}=` is not a parameter of {upper}"),
+                    )
+                    .at(cx.tspan(t))
+                    .help(if kind == WaveKind::Pwl {
+                        "PWL takes (time, value) pairs and r=, td="
+                    } else {
+                        "the arguments are positional values"
+                    }));
+                }
+                break; // the next keyword of the card (dc=, ac=)
+            }
+            if !paren {
+                // Without parentheses the arguments run to the next keyword.
+                let is_value = match &t.kind {
+                    TokKind::Word(w) => lex::number_prefix(w).is_some() || !is_source_keyword(w),
+                    TokKind::Expr { .. } => true,
+                    _ => false,
+                };
+                if !is_value {
+                    break;
+                }
+            }
+            args.push(self.wave_value(cx, t)?);
+            last_hi = t.hi;
+            j += 1;
+        }
+        // PWL: r= / td= may follow the parentheses.
+        while kind == WaveKind::Pwl {
+            let (Some(t), Some(eq), Some(v)) = (rest.get(j), rest.get(j + 1), rest.get(j + 2))
+            else {
+                break;
+            };
+            let lw = t.word().map(str::to_ascii_lowercase);
+            if eq.kind != TokKind::Eq || !matches!(lw.as_deref(), Some("r" | "td")) {
+                break;
+            }
+            params.push(Param {
+                name: cx.name(t).unwrap(),
+                value: self.wave_value(cx, v)?,
+            });
+            last_hi = v.hi;
+            j += 3;
+        }
+        let span = cx.span(kw_tok.lo, last_hi);
+        let (min, max) = match kind {
+            WaveKind::Pulse => (2, 8),
+            WaveKind::Sin => (2, 6),
+            WaveKind::Exp => (2, 6),
+            WaveKind::Pwl => (2, usize::MAX),
+        };
+        let usage = match kind {
+            WaveKind::Pulse => "PULSE(v1 v2 [td [tr [tf [pw [per [np]]]]]])",
+            WaveKind::Sin => "SIN(vo va [freq [td [theta [phase]]]])",
+            WaveKind::Exp => "EXP(v1 v2 [td1 [tau1 [td2 [tau2]]]])",
+            WaveKind::Pwl => "PWL(t1 v1 t2 v2 …) [r=time] [td=delay]",
+        };
+        if args.len() < min || args.len() > max || (kind == WaveKind::Pwl && args.len() % 2 == 1) {
+            let what = if kind == WaveKind::Pwl && args.len() >= 2 {
+                format!("{upper} has an odd number of values ({})", args.len())
+            } else {
+                format!(
+                    "{upper} takes {} arguments, found {}",
+                    if max == usize::MAX {
+                        format!("at least {min}")
+                    } else {
+                        format!("{min} to {max}")
+                    },
+                    args.len()
+                )
+            };
+            return Err(Diagnostic::error(codes::BAD_VALUE, what)
+                .at(span)
+                .label("here")
+                .help(format!("write {usage}")));
+        }
+        Ok((
+            WaveSpec {
+                kind,
+                args,
+                params,
+                span,
+            },
+            j,
+        ))
+    }
+
+    /// A waveform argument: a number, `{expr}`, `'expr'` or a bare
+    /// parameter name (ngspice accepts `PWL(0 0 t 1)`).
+    fn wave_value(&self, cx: &CardCtx, t: &Tok) -> Result<SExpr, Diagnostic> {
+        if let TokKind::Word(w) = &t.kind {
+            if lex::number_prefix(w).is_none()
+                && w.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_')
+            {
+                return expr::parse(w, t.lo)
+                    .map(|e| cx.sexpr(&e))
+                    .map_err(|e| cx.expr_err(e));
+            }
+        }
+        cx.value(t, "a waveform value")
+    }
+
     fn element(&mut self, cx: &CardCtx) -> Result<Element, Diagnostic> {
         let card = cx.card;
         let first = card.text.chars().next().unwrap_or(' ');
@@ -816,6 +1119,7 @@ impl Parser {
             value: None,
             model: None,
             params: Vec::new(),
+            wave: None,
             span: card.full_span(),
         };
         match kind {
@@ -872,80 +1176,7 @@ impl Parser {
                 let e = expr::parse(body, base).map_err(|e| cx.expr_err(e))?;
                 el.value = Some(cx.sexpr(&e));
             }
-            ElementKind::V | ElementKind::I => {
-                let mut i = 0;
-                if rest
-                    .first()
-                    .and_then(|t| t.word())
-                    .is_some_and(|w| w.eq_ignore_ascii_case("dc"))
-                {
-                    i = 1;
-                }
-                let Some(t) = rest.get(i) else {
-                    return Err(Diagnostic::error(
-                        codes::MISSING_FIELD,
-                        format!("{letter} `{}` has no value", name.text),
-                    )
-                    .at(card.full_span())
-                    .help("write V1 a 0 DC 5"));
-                };
-                if let Some(w) = t.word() {
-                    let lw = w.to_ascii_lowercase();
-                    if matches!(
-                        lw.as_str(),
-                        "ac" | "pulse"
-                            | "sin"
-                            | "pwl"
-                            | "exp"
-                            | "sffm"
-                            | "am"
-                            | "trnoise"
-                            | "trrandom"
-                    ) {
-                        return Err(Diagnostic::error(
-                            codes::UNSUPPORTED_SOURCE,
-                            format!("`{w}` sources are not supported; only DC values"),
-                        )
-                        .at(cx.tspan(t))
-                        .label("time-dependent or AC specification")
-                        .help("sncircuit sources are DC: write V1 a 0 DC 5"));
-                    }
-                }
-                el.value = Some(cx.value(t, "a source value")?);
-                if let Some(extra) = rest.get(i + 1) {
-                    let w = extra.word().map(str::to_ascii_lowercase);
-                    if matches!(
-                        w.as_deref(),
-                        Some(
-                            "ac" | "pulse"
-                                | "sin"
-                                | "pwl"
-                                | "exp"
-                                | "sffm"
-                                | "am"
-                                | "trnoise"
-                                | "trrandom"
-                        )
-                    ) {
-                        return Err(Diagnostic::error(
-                            codes::UNSUPPORTED_SOURCE,
-                            "only the DC part of a source is supported",
-                        )
-                        .at(cx.span(extra.lo, rest.last().unwrap().hi))
-                        .label("AC or transient specification")
-                        .help("remove it; sncircuit sources are DC"));
-                    }
-                    return Err(Diagnostic::error(
-                        codes::EXTRA_TOKENS,
-                        format!(
-                            "unexpected `{}` after the source value",
-                            &card.text[extra.lo..extra.hi]
-                        ),
-                    )
-                    .at(cx.span(extra.lo, rest.last().unwrap().hi))
-                    .help("a DC source is written V1 n+ n- [DC] value"));
-                }
-            }
+            ElementKind::V | ElementKind::I => self.source_spec(cx, &mut el, rest, letter)?,
             ElementKind::R | ElementKind::C => {
                 let mut i = 0;
                 if let Some(t) = rest.first() {
@@ -1014,6 +1245,24 @@ impl Parser {
 const DIRECTIVES: &[&str] = &[
     "title", "param", "func", "include", "model", "ic", "op", "dc", "tran", "options", "end",
 ];
+
+/// Words that start another part of a source card.
+fn is_source_keyword(w: &str) -> bool {
+    matches!(
+        w.to_ascii_lowercase().as_str(),
+        "dc" | "ac"
+            | "pulse"
+            | "sin"
+            | "exp"
+            | "pwl"
+            | "sffm"
+            | "am"
+            | "trnoise"
+            | "trrandom"
+            | "r"
+            | "td"
+    )
+}
 
 /// The closest candidate within edit distance 2.
 pub fn suggest<'a>(word: &str, candidates: &[&'a str]) -> Option<&'a str> {

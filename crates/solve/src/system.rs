@@ -373,6 +373,22 @@ impl System {
         }
     }
 
+    /// Σ C_i·(offset of node i from its group's unknown) per unknown, for
+    /// the present source values: a group's charge is cap·x + this. The
+    /// transient needs it when voltage sources inside floating groups
+    /// change with time.
+    pub fn offset_charge(&self, node_cap: &[f64], out: &mut [f64]) {
+        out.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..self.nnodes {
+            let Some(k) = self.node_var[i] else { continue };
+            let mut off = 0.0;
+            for &(s, sg) in &self.offset_terms[i] {
+                off += sg * self.vsrc[s as usize] * self.source_scale;
+            }
+            out[k as usize] += node_cap[i] * off;
+        }
+    }
+
     /// d y / d p for a sweep parameter at fixed unknowns.
     pub fn potentials_dparam(&self, p: SweepParam, dy: &mut [f64]) {
         for i in 0..self.nnodes {

@@ -18,7 +18,61 @@
 use crate::linsys::{BackendChoice, LinError, LinSolver};
 use crate::newton::{cocontent_newton, hybrid, Edges, Extra, HybridOpts, State, Tol, Work};
 use crate::system::{System, SystemError};
-use sncircuit_model::Circuit;
+use sncircuit_model::waveform::Resolved;
+use sncircuit_model::{Circuit, SourceKind};
+
+/// The time-dependent sources of a transient, with SPICE's defaults filled
+/// in from `tstep`/`tstop`.
+struct Sources {
+    waves: Vec<(SourceKind, usize, Resolved)>,
+    /// Some voltage source varies: group offsets move with time.
+    voltage: bool,
+    node_cap: Vec<f64>,
+}
+
+impl Sources {
+    fn new(c: &Circuit, spec: &TranSpec) -> Sources {
+        let waves: Vec<(SourceKind, usize, Resolved)> = c
+            .waves
+            .iter()
+            .map(|w| (w.kind, w.index, w.wave.resolve(spec.tstep, spec.tstop)))
+            .collect();
+        Sources {
+            voltage: waves.iter().any(|w| w.0 == SourceKind::Voltage),
+            waves,
+            node_cap: c.nodes.iter().map(|n| n.capacitance).collect(),
+        }
+    }
+
+    fn timed(&self) -> bool {
+        !self.waves.is_empty()
+    }
+
+    /// Sets the system's source values to the waveforms at `t`.
+    fn set(&self, sys: &mut System, t: f64) {
+        for (kind, i, w) in &self.waves {
+            let v = w.value(t);
+            match kind {
+                SourceKind::Voltage => sys.vsrc[*i] = v,
+                SourceKind::Current => sys.isrc[*i] = v,
+            }
+        }
+    }
+
+    /// The first waveform corner after `t + eps` (a breakpoint).
+    fn next_break(&self, t: f64, eps: f64) -> Option<f64> {
+        self.waves
+            .iter()
+            .filter_map(|w| w.2.next_break(t, eps))
+            .min_by(f64::total_cmp)
+    }
+
+    /// The offset charge of every group at time `t` (sources left at `t`).
+    fn offset_charge(&self, sys: &mut System, t: f64, out: &mut [f64]) {
+        self.set(sys, t);
+        sys.offset_charge(&self.node_cap, out);
+    }
+}
 
 /// What to simulate.
 #[derive(Debug, Clone)]
@@ -120,7 +174,11 @@ pub fn transient(
     spec: &TranSpec,
     backend: BackendChoice,
 ) -> Result<TranResult, TranError> {
-    let sys = System::new_transient(c)?;
+    let mut sys = System::new_transient(c)?;
+    // Time-dependent sources: values at t = 0 (SPICE starts a transient
+    // from the waveforms' initial values, not their DC values).
+    let sources = Sources::new(c, spec);
+    sources.set(&mut sys, 0.0);
     let o = &c.options;
     let tol = Tol {
         reltol: o.reltol,
@@ -224,9 +282,25 @@ pub fn transient(
     let mut l_ref = l_old.abs();
     let mut bdf1_left = 0usize;
     let mut q_prev = 0.0f64;
+    // Breakpoints closer than this to a step are that step (SPICE's minimum
+    // break distance).
+    let brk_eps = 1e-12 * span.max(1e-300);
+    let mut q_old = vec![0.0; if sources.voltage { n } else { 0 }];
+    let mut q_prv = q_old.clone();
+    let mut q_new = q_old.clone();
+    let mut after_break = false;
     while t < spec.tstop * (1.0 - 1e-12) {
         if t + h > spec.tstop {
             h = spec.tstop - t;
+        }
+        // Land on the next waveform corner (SPICE's breakpoints).
+        let mut at_break = false;
+        let h_uncut = h;
+        if let Some(b) = sources.next_break(t, brk_eps) {
+            if b < spec.tstop && t + h > b - brk_eps {
+                h = b - t;
+                at_break = true;
+            }
         }
         // Order: BDF1 for the first step, BDF2 after.
         let order = if hist.len() >= 2 && bdf1_left == 0 {
@@ -266,6 +340,23 @@ pub fn transient(
             let d = cap[k] / (h * beta);
             extra.diag[k] = d;
             extra.rhs[k] = d * (a1 * xn[k] + a2 * xprev[k]);
+        }
+        if sources.voltage {
+            // A group's charge is cap·x + Q(t): the history terms of the
+            // offsets, and the offsets at the new time, join the right side.
+            let tprev = if order == 2 {
+                hist[hist.len() - 2].0
+            } else {
+                tn
+            };
+            sources.offset_charge(&mut sys, tn, &mut q_old);
+            sources.offset_charge(&mut sys, tprev, &mut q_prv);
+            sources.offset_charge(&mut sys, t + h, &mut q_new);
+            for k in 0..n {
+                extra.rhs[k] += (a1 * q_old[k] + a2 * q_prv[k] - q_new[k]) / (h * beta);
+            }
+        } else if sources.timed() {
+            sources.set(&mut sys, t + h);
         }
         let save = st.clone();
         st.x.copy_from_slice(&xpred);
@@ -333,7 +424,11 @@ pub fn transient(
             // Backward Euler with a linear predictor.
             (h * h, h * (h + h1))
         };
-        let ratio = ec / (ec + ep);
+        // Right after a corner the history's ẍ is not the new one: the
+        // Milne ratio would dilute the new curvature over the old step.
+        // The corrector–predictor difference is then h·(ẋ(t+) − ẋ(t−)) +
+        // O(h²ẍ), an upper estimate of the backward-Euler error h²ẍ/2.
+        let ratio = if after_break { 1.0 } else { ec / (ec + ep) };
         // Largest ratio of the error estimate to its tolerance, and where.
         let (mut q, mut qk) = (0.0f64, 0usize);
         for k in 0..n {
@@ -384,7 +479,8 @@ pub fn transient(
         sys.potentials(&st.x, &mut y_new);
         let l_new = energy(&sys, &edges, &y_new, &mut vbuf);
         let allow = 1e-9 * (l_old.abs() + l_new.abs()) + 1e-13 * l_ref;
-        if order == 2 && l_new > l_old + allow {
+        // (Time-dependent sources put energy in: no such bound then.)
+        if order == 2 && !sources.timed() && l_new > l_old + allow {
             st = save;
             stats.rejected += 1;
             if crate::newton::debug() {
@@ -397,6 +493,7 @@ pub fn transient(
         l_old = l_new;
         l_ref = l_ref.max(l_new.abs());
         // Accept.
+        after_break = false;
         let t_new = t + h;
         stats.accepted += 1;
         stats.smallest_step = stats.smallest_step.min(h);
@@ -420,7 +517,13 @@ pub fn transient(
                 let mut xo = vec![0.0; n];
                 interpolate(&pts, to, &mut xo);
                 let mut yo = vec![0.0; nn];
-                sys.potentials(&xo, &mut yo);
+                if sources.voltage {
+                    sources.set(&mut sys, to);
+                    sys.potentials(&xo, &mut yo);
+                    sources.set(&mut sys, t_new);
+                } else {
+                    sys.potentials(&xo, &mut yo);
+                }
                 if diverged && yo.iter().any(|v| !(v.abs() <= bound)) {
                     break;
                 }
@@ -472,7 +575,8 @@ pub fn transient(
             break;
         }
         if let Some(tl) = spec.steady {
-            if rate < tl {
+            // Not steady while a waveform corner is still ahead.
+            if rate < tl && sources.next_break(t, brk_eps).is_none() {
                 slow_steps += 1;
                 if slow_steps >= 3 {
                     if !spec.every_step && times.last() != Some(&t) {
@@ -506,6 +610,23 @@ pub fn transient(
         h = (h * fac.clamp(0.2, 2.0)).min(tmax);
         if h < hmin {
             h = hmin;
+        }
+        if at_break {
+            // A corner: the sources' slopes jump, so ẍ jumps and BDF2's
+            // quadratic history is wrong across it (x itself stays C¹).
+            // Restart with one backward-Euler step, whose linear predictor
+            // stays valid, of a tenth of the step before the cut or of the
+            // gap to the next corner (ngspice's rule at a breakpoint).
+            if hist.len() > 2 {
+                hist.remove(0);
+            }
+            bdf1_left = bdf1_left.max(1);
+            after_break = true;
+            let gap = sources
+                .next_break(t, brk_eps)
+                .map_or(f64::INFINITY, |b| b - t);
+            h = (0.1 * h_uncut.min(gap)).max(hmin * 10.0).min(tmax);
+            q_prev = 0.0;
         }
     }
     stats.factorizations = w.lin.stats.factorizations - f0;
