@@ -73,6 +73,7 @@ pub fn elaborate(parsed: &Parsed) -> Elaborated {
     let ok = !e.diags.iter().any(|d| d.is_error());
     // A follow-on error only repeats an earlier one.
     e.diags.retain(|d| d.code != codes::FOLLOW_ON);
+    annotate_instances(&parsed.deck.instances, &parsed.sources, &mut e.diags);
     Elaborated {
         circuit: ok.then_some(e.circuit),
         diagnostics: e.diags,
@@ -1285,6 +1286,50 @@ impl<'a> Elab<'a> {
             );
         }
         self.diags.extend(warns);
+    }
+}
+
+/// A diagnostic that points into a `.subckt` definition also says which
+/// instance it concerns: the instances whose path its message names (the
+/// flattened names `r.x1.r1`, `x1.n`, `x1.w`), else every instance of that
+/// definition (at most three).
+fn annotate_instances(instances: &[InstanceOrigin], sources: &SourceMap, diags: &mut [Diagnostic]) {
+    if instances.is_empty() {
+        return;
+    }
+    for d in diags.iter_mut() {
+        let Some(sp) = d.span else { continue };
+        let hits: Vec<&InstanceOrigin> = instances
+            .iter()
+            .filter(|o| o.body.file == sp.file && o.body.start <= sp.start && sp.end <= o.body.end)
+            .collect();
+        if hits.is_empty() {
+            continue;
+        }
+        let named: Vec<&InstanceOrigin> = hits
+            .iter()
+            .copied()
+            .filter(|o| {
+                d.message.contains(&format!(".{}.", o.path))
+                    || d.message.contains(&format!("`{}.", o.path))
+            })
+            .collect();
+        let list = if named.is_empty() { hits } else { named };
+        for o in list.iter().take(3) {
+            d.notes.push(format!(
+                "in instance `{}` of subcircuit `{}`, at {}",
+                o.path,
+                o.subckt,
+                sources.location(o.instance)
+            ));
+        }
+        if list.len() > 3 {
+            d.notes.push(format!(
+                "… and {} more instances of `{}`",
+                list.len() - 3,
+                list[0].subckt
+            ));
+        }
     }
 }
 

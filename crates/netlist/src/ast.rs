@@ -200,6 +200,47 @@ pub enum Item {
     Dc(DcDef),
     Tran(TranDef),
     Options(Vec<OptionDef>),
+    /// `.subckt` … `.ends` (removed by flattening before elaboration).
+    Subckt(SubcktDef),
+    /// `X` instance of a subcircuit (removed by flattening).
+    Instance(Instance),
+}
+
+/// `.subckt NAME port… [params:] [p=default …]` … `.ends`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SubcktDef {
+    pub name: Name,
+    pub ports: Vec<Name>,
+    pub params: Vec<Param>,
+    /// The cards between `.subckt` and `.ends` (nested definitions included).
+    pub items: Vec<Item>,
+    /// The `.subckt` card.
+    pub span: Span,
+    /// From the `.subckt` card to the `.ends` card.
+    pub body: Span,
+}
+
+/// `Xname node… SUBCKT [params:] [p=value …]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Instance {
+    pub name: Name,
+    pub nodes: Vec<Name>,
+    pub subckt: Name,
+    pub params: Vec<Param>,
+    pub span: Span,
+}
+
+/// Where a flattened subcircuit instance came from: its card and its
+/// definition, for diagnostics about the elements it produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InstanceOrigin {
+    /// The instance path (`x1`, `x1.x2`).
+    pub path: String,
+    pub subckt: String,
+    pub instance: Span,
+    pub definition: Span,
+    /// The definition from `.subckt` to `.ends`.
+    pub body: Span,
 }
 
 /// A parsed deck: the title and the items of the top file and all included
@@ -212,6 +253,8 @@ pub struct Deck {
     /// What cards with syntax errors tried to define, so that elaboration
     /// does not report every later use of them as unknown.
     pub broken: Broken,
+    /// The subcircuit instances flattened into `items`.
+    pub instances: Vec<InstanceOrigin>,
 }
 
 /// Names defined by cards that failed to parse (lower case).

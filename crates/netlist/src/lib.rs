@@ -22,6 +22,7 @@ pub mod expr;
 pub mod lex;
 pub mod parse;
 pub mod source;
+pub mod subckt;
 
 pub use ast::*;
 pub use diag::{Diagnostic, Diagnostics, Severity};

@@ -26,6 +26,7 @@ pub mod codes {
     pub const BAD_PARAM: &str = "E0109";
     pub const EXTRA_TOKENS: &str = "E0110";
     pub const UNSUPPORTED_DIRECTIVE: &str = "E0111";
+    pub const SUBCKT: &str = "E0141";
     pub const TOO_MANY_ERRORS: &str = "E0199";
     pub const IGNORED: &str = "W0101";
 }
@@ -69,6 +70,7 @@ pub fn parse_file(path: &Path) -> Parsed {
                     title_span: Span::new(fid, 0, 0),
                     items: vec![],
                     broken: Broken::default(),
+                    instances: Vec::new(),
                 },
                 sources,
                 diagnostics: vec![Diagnostic::error(
@@ -107,6 +109,7 @@ fn parse_source(
         errors: 0,
         title_override: None,
         broken: Broken::default(),
+        open: Vec::new(),
     };
     let fid = p.sources.add(name, canon.clone(), text);
     let text = p.sources.file(fid).text.clone();
@@ -116,6 +119,20 @@ fn parse_source(
         p.stack.push(c);
     }
     p.run(cards, base.as_deref(), 0);
+    while let Some(def) = p.open.pop() {
+        p.error(
+            Diagnostic::error(
+                codes::SUBCKT,
+                format!("`.subckt {}` has no `.ends`", def.name.text),
+            )
+            .at(def.span)
+            .label("opened here")
+            .help("close the definition with .ends"),
+        );
+    }
+    let mut items = std::mem::take(&mut p.items);
+    let instances = crate::subckt::flatten(&mut items, &p.sources, &mut p.diags);
+    p.items = items;
     let mut title = title;
     // `.title` overrides the first line.
     if let Some(t) = p.title_override.take() {
@@ -127,6 +144,7 @@ fn parse_source(
             title_span,
             items: p.items,
             broken: p.broken,
+            instances,
         },
         sources: p.sources,
         diagnostics: p.diags,
@@ -143,6 +161,8 @@ struct Parser {
     /// Set by `.title`.
     title_override: Option<String>,
     broken: Broken,
+    /// `.subckt` definitions being read (innermost last).
+    open: Vec<SubcktDef>,
 }
 
 struct CardCtx<'c> {
@@ -257,8 +277,27 @@ impl<'c> CardCtx<'c> {
         }
     }
 
+    /// A value that may also be a bare parameter name or expression word
+    /// (`r=rr`, as ngspice's subcircuit parameters allow).
+    fn value_or_name(&self, t: &Tok, what: &str) -> Result<SExpr, Diagnostic> {
+        if let TokKind::Word(w) = &t.kind {
+            if lex::number_prefix(w).is_none()
+                && w.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_')
+            {
+                return expr::parse(w, t.lo)
+                    .map(|e| self.sexpr(&e))
+                    .map_err(|e| self.expr_err(e));
+            }
+        }
+        self.value(t, what)
+    }
+
     /// `key=value` pairs from `toks`; parentheses and commas are separators.
     fn params(&self, toks: &[Tok], what: &str) -> Result<Vec<Param>, Diagnostic> {
+        self.params_with(toks, what, false)
+    }
+
+    fn params_with(&self, toks: &[Tok], what: &str, names: bool) -> Result<Vec<Param>, Diagnostic> {
         let mut out = Vec::new();
         let mut i = 0;
         while i < toks.len() {
@@ -296,7 +335,12 @@ impl<'c> CardCtx<'c> {
                 .at(self.span(t.lo, toks[i + 1].hi))
                 .help("write a value after `=`"));
             };
-            let value = self.value(vt, &format!("a value for `{}`", name.text))?;
+            let what = format!("a value for `{}`", name.text);
+            let value = if names {
+                self.value_or_name(vt, &what)?
+            } else {
+                self.value(vt, &what)?
+            };
             out.push(Param { name, value });
             i += 3;
         }
@@ -370,9 +414,11 @@ impl Parser {
                         self.ended = depth == 0;
                         return;
                     }
-                    "include" | "inc" => self.include(&cx, after, base, depth),
+                    "include" | "inc" => self.include(&cx, after, base, depth, None),
+                    "lib" => self.lib(&cx, after, base, depth),
+                    "endl" => {}
                     _ => match self.directive(&cx, dir, after) {
-                        Ok(Some(item)) => self.items.push(item),
+                        Ok(Some(item)) => self.push_item(item),
                         Ok(None) => {}
                         Err(d) => {
                             if d.is_error() {
@@ -384,8 +430,18 @@ impl Parser {
                 }
                 continue;
             }
+            if lower.starts_with('x') {
+                match parse_instance(&cx) {
+                    Ok(x) => self.push_item(Item::Instance(x)),
+                    Err(d) => {
+                        self.record_broken_element(&lower);
+                        self.error(d)
+                    }
+                }
+                continue;
+            }
             match self.element(&cx) {
-                Ok(e) => self.items.push(Item::Element(e)),
+                Ok(e) => self.push_item(Item::Element(e)),
                 Err(d) => {
                     self.record_broken_element(&lower);
                     self.error(d)
@@ -458,12 +514,74 @@ impl Parser {
         }
     }
 
-    fn include(&mut self, cx: &CardCtx, after: usize, base: Option<&Path>, depth: usize) {
+    /// Adds an item to the innermost open `.subckt`, or to the deck.
+    fn push_item(&mut self, item: Item) {
+        match self.open.last_mut() {
+            Some(def) => def.items.push(item),
+            None => self.items.push(item),
+        }
+    }
+
+    /// `.lib FILE SECTION` reads only that section of FILE; `.lib SECTION`
+    /// (one word) opens a section inside a library file, whose cards are
+    /// read when they are reached (a deck read from the top reads every
+    /// section, as `.include` would); `.endl` closes it.
+    fn lib(&mut self, cx: &CardCtx, after: usize, base: Option<&Path>, depth: usize) {
         let toks = match lex::tokens(&cx.card.text, after) {
             Ok(t) => t,
             Err(e) => return self.error(cx.lex_err(e)),
         };
-        let (path_text, span) = match toks.as_slice() {
+        match toks.as_slice() {
+            [_] => {} // a section header met while reading a file whole
+            [file, section] => {
+                let Some(sec) = section.word() else {
+                    return self.error(
+                        Diagnostic::error(codes::BAD_VALUE, "expected a library section name")
+                            .at(cx.tspan(section))
+                            .help("write .lib \"models.lib\" tt"),
+                    );
+                };
+                let sec = sec.to_ascii_lowercase();
+                self.include_tokens(
+                    cx,
+                    &[file.clone()],
+                    base,
+                    depth,
+                    Some((sec, cx.tspan(section))),
+                )
+            }
+            _ => self.error(
+                Diagnostic::error(codes::MISSING_FIELD, "`.lib` needs a file and a section")
+                    .at(cx.card.full_span())
+                    .help("write .lib \"models.lib\" tt"),
+            ),
+        }
+    }
+
+    fn include(
+        &mut self,
+        cx: &CardCtx,
+        after: usize,
+        base: Option<&Path>,
+        depth: usize,
+        section: Option<(String, Span)>,
+    ) {
+        let toks = match lex::tokens(&cx.card.text, after) {
+            Ok(t) => t,
+            Err(e) => return self.error(cx.lex_err(e)),
+        };
+        self.include_tokens(cx, &toks, base, depth, section)
+    }
+
+    fn include_tokens(
+        &mut self,
+        cx: &CardCtx,
+        toks: &[Tok],
+        base: Option<&Path>,
+        depth: usize,
+        section: Option<(String, Span)>,
+    ) {
+        let (path_text, span) = match toks {
             [t] => match &t.kind {
                 TokKind::Word(w) => (w.clone(), cx.tspan(t)),
                 TokKind::Str(s) => (s.clone(), cx.tspan(t)),
@@ -556,7 +674,29 @@ impl Parser {
             .sources
             .add(full.display().to_string(), Some(canon.clone()), text);
         let text = self.sources.file(fid).text.clone();
-        let (_, cards) = lex::cards(fid, &text, false);
+        let (_, mut cards) = lex::cards(fid, &text, false);
+        if let Some((sec, sec_span)) = section {
+            match lib_section(&cards, &sec) {
+                Some(r) => cards = cards.drain(r).collect(),
+                None => {
+                    let names = lib_sections(&cards);
+                    let known: Vec<&str> = names.iter().map(String::as_str).collect();
+                    let d = Diagnostic::error(
+                        codes::INCLUDE_MISSING,
+                        format!("library `{}` has no section `{sec}`", full.display()),
+                    )
+                    .at(sec_span)
+                    .label("no `.lib` section of this name");
+                    return self.error(match suggest(&sec, &known) {
+                        Some(s) => d.help(format!("did you mean `{s}`?")),
+                        None if known.is_empty() => {
+                            d.help("the file defines no `.lib NAME` … `.endl` section")
+                        }
+                        None => d.help(format!("its sections: {}", known.join(", "))),
+                    });
+                }
+            }
+        }
         self.stack.push(canon.clone());
         let inc_base = canon.parent().map(Path::to_path_buf);
         self.run(cards, inc_base.as_deref(), depth + 1);
@@ -681,7 +821,7 @@ impl Parser {
                 Ok(Some(Item::Options(out)))
             }
             "save" | "print" | "plot" | "probe" | "meas" | "measure" | "temp" | "width" | "four" | "global"
-            | "csparam" | "nodeset" | "endl" => {
+            | "csparam" | "nodeset" => {
                 self.error(
                     Diagnostic::warning(codes::IGNORED, format!("`.{dir}` is ignored by sncircuit"))
                         .at(dspan)
@@ -696,7 +836,36 @@ impl Parser {
             "endc" => Err(Diagnostic::error(codes::UNKNOWN_DIRECTIVE, "`.endc` without `.control`")
                 .at(dspan)
                 .help("remove it")),
-            "subckt" | "ends" | "lib" | "if" | "else" | "elseif" | "endif" | "connect" => {
+            "subckt" => {
+                let def = parse_subckt(cx, after)?;
+                self.open.push(def);
+                Ok(None)
+            }
+            "ends" => {
+                let toks = lex::tokens(&card.text, after).map_err(|e| cx.lex_err(e))?;
+                let Some(mut def) = self.open.pop() else {
+                    return Err(Diagnostic::error(codes::SUBCKT, "`.ends` without `.subckt`")
+                        .at(dspan)
+                        .help("remove it, or open the definition with .subckt NAME nodes…"));
+                };
+                def.body = def.body.to(card.full_span());
+                if let Some(n) = toks.first().and_then(|t| t.word()) {
+                    if !n.eq_ignore_ascii_case(&def.name.text) {
+                        let name = def.name.text.clone();
+                        self.push_item(Item::Subckt(def));
+                        return Err(Diagnostic::error(
+                            codes::SUBCKT,
+                            format!("`.ends {n}` closes `.subckt {name}`"),
+                        )
+                        .at(cx.tspan(&toks[0]))
+                        .label(format!("expected `{name}`"))
+                        .help("the name after .ends must be that of the innermost open .subckt"));
+                    }
+                }
+                self.push_item(Item::Subckt(def));
+                Ok(None)
+            }
+            "if" | "else" | "elseif" | "endif" | "connect" => {
                 Err(Diagnostic::error(codes::UNSUPPORTED_DIRECTIVE, format!("`.{dir}` is not supported by sncircuit"))
                     .at(dspan)
                     .label("not supported")
@@ -1009,16 +1178,7 @@ impl Parser {
     /// A waveform argument: a number, `{expr}`, `'expr'` or a bare
     /// parameter name (ngspice accepts `PWL(0 0 t 1)`).
     fn wave_value(&self, cx: &CardCtx, t: &Tok) -> Result<SExpr, Diagnostic> {
-        if let TokKind::Word(w) = &t.kind {
-            if lex::number_prefix(w).is_none()
-                && w.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_')
-            {
-                return expr::parse(w, t.lo)
-                    .map(|e| cx.sexpr(&e))
-                    .map_err(|e| cx.expr_err(e));
-            }
-        }
-        cx.value(t, "a waveform value")
+        cx.value_or_name(t, "a waveform value")
     }
 
     fn element(&mut self, cx: &CardCtx) -> Result<Element, Diagnostic> {
@@ -1040,7 +1200,6 @@ impl Parser {
                     'e' | 'f' | 'g' | 'h' => "controlled sources (E, F, G, H)",
                     'd' => "diodes (D)",
                     'q' | 'j' | 'm' | 'z' => "transistors",
-                    'x' => "subcircuit instances (X)",
                     'k' => "coupled inductors (K)",
                     't' | 'o' | 'u' => "transmission lines",
                     's' | 'w' => "switches",
@@ -1244,7 +1403,116 @@ impl Parser {
 
 const DIRECTIVES: &[&str] = &[
     "title", "param", "func", "include", "model", "ic", "op", "dc", "tran", "options", "end",
+    "subckt", "ends", "lib", "endl",
 ];
+
+/// The cards of `.lib SECTION` … `.endl` in a library file (the range
+/// between them).
+fn lib_section(cards: &[Card], sec: &str) -> Option<std::ops::Range<usize>> {
+    let head = |c: &Card| {
+        let l = c.text.to_ascii_lowercase();
+        let mut w = l.split_whitespace();
+        (w.next() == Some(".lib")).then(|| (w.next().map(str::to_string), w.next().is_none()))
+    };
+    let start = cards
+        .iter()
+        .position(|c| head(c).is_some_and(|(n, one)| one && n.as_deref() == Some(sec)))?;
+    let end = cards[start + 1..]
+        .iter()
+        .position(|c| c.text.to_ascii_lowercase().starts_with(".endl"))
+        .map_or(cards.len(), |k| start + 1 + k);
+    Some(start + 1..end)
+}
+
+/// Names of the `.lib SECTION` headers of a library file.
+fn lib_sections(cards: &[Card]) -> Vec<String> {
+    cards
+        .iter()
+        .filter_map(|c| {
+            let l = c.text.to_ascii_lowercase();
+            let w: Vec<&str> = l.split_whitespace().collect();
+            (w.len() == 2 && w[0] == ".lib").then(|| w[1].to_string())
+        })
+        .collect()
+}
+
+/// `.subckt NAME port… [params:] [p=default …]`.
+fn parse_subckt(cx: &CardCtx, after: usize) -> Result<SubcktDef, Diagnostic> {
+    let toks = lex::tokens(&cx.card.text, after).map_err(|e| cx.lex_err(e))?;
+    let help = "write .subckt NAME node1 node2 … [params: p=1 …]";
+    let Some(name) = toks.first().and_then(|t| cx.name(t)) else {
+        return Err(
+            Diagnostic::error(codes::MISSING_FIELD, "`.subckt` needs a name")
+                .at(cx.card.full_span())
+                .help(help),
+        );
+    };
+    let (ports, params) = nodes_then_params(cx, &toks[1..], "subcircuit")?;
+    Ok(SubcktDef {
+        name,
+        ports,
+        params,
+        items: Vec::new(),
+        span: cx.card.full_span(),
+        body: cx.card.full_span(),
+    })
+}
+
+/// Words up to `params:` or the first `name=value`, then the parameters.
+fn nodes_then_params(
+    cx: &CardCtx,
+    toks: &[Tok],
+    what: &str,
+) -> Result<(Vec<Name>, Vec<Param>), Diagnostic> {
+    let mut words = Vec::new();
+    let mut i = 0;
+    while i < toks.len() {
+        let t = &toks[i];
+        if toks.get(i + 1).map(|t| &t.kind) == Some(&TokKind::Eq) {
+            break;
+        }
+        let Some(w) = t.word() else {
+            return Err(Diagnostic::error(
+                codes::BAD_VALUE,
+                format!("expected a node name or params: in a {what} card"),
+            )
+            .at(cx.tspan(t))
+            .help("parameters are written params: name=value"));
+        };
+        if w.eq_ignore_ascii_case("params:") {
+            i += 1;
+            break;
+        }
+        words.push(cx.name(t).unwrap());
+        i += 1;
+    }
+    let params = cx.params_with(&toks[i..], what, true)?;
+    Ok((words, params))
+}
+
+/// `Xname node… SUBCKT [params:] [p=value …]`.
+fn parse_instance(cx: &CardCtx) -> Result<Instance, Diagnostic> {
+    let toks = lex::tokens(&cx.card.text, 0).map_err(|e| cx.lex_err(e))?;
+    let name = cx.name(&toks[0]).ok_or_else(|| {
+        Diagnostic::error(codes::BAD_VALUE, "expected an instance name").at(cx.tspan(&toks[0]))
+    })?;
+    let (mut words, params) = nodes_then_params(cx, &toks[1..], "subcircuit instance")?;
+    let Some(subckt) = words.pop() else {
+        return Err(Diagnostic::error(
+            codes::MISSING_FIELD,
+            format!("instance `{}` names no subcircuit", name.text),
+        )
+        .at(cx.card.full_span())
+        .help("write X1 node1 node2 SUBCKT [params: p=1]"));
+    };
+    Ok(Instance {
+        name,
+        nodes: words,
+        subckt,
+        params,
+        span: cx.card.full_span(),
+    })
+}
 
 /// Words that start another part of a source card.
 fn is_source_keyword(w: &str) -> bool {
