@@ -238,12 +238,38 @@ pub fn run(path: &Path, json: bool, quiet: bool) -> CmdResult {
             )
         }))
         .collect();
+    // A power grid has thousands of sources: name the first few.
+    const SHOW_SOURCES: usize = 8;
+    let nsrc = srcs.len();
+    let mut srcs = srcs;
+    if nsrc > SHOW_SOURCES {
+        srcs.truncate(SHOW_SOURCES);
+        srcs.push(format!(
+            "… and {} more ({} V, {} I in all)",
+            nsrc - SHOW_SOURCES,
+            c.vsources.len(),
+            c.isources.len()
+        ));
+    }
     o.push_str(&format!(
         "  sources     {}\n",
         if srcs.is_empty() {
             "none".to_string()
         } else {
             srcs.join(", ")
+        }
+    ));
+    if !c.waves.is_empty() {
+        o.push_str(&format!(
+            "              ({} time-dependent: PULSE/SIN/EXP/PWL; op uses their DC values)\n",
+            c.waves.len()
+        ));
+    }
+    o.push_str(&format!(
+        "  paper model {}\n",
+        match c.in_paper_model() {
+            Ok(()) => "yes (grounded capacitors, ψ(0) = 0, constant sources)".to_string(),
+            Err(why) => format!("no: {why}; the theory's verdicts do not apply"),
         }
     ));
     o.push_str(&format!("  components  {}\n", comps.len()));

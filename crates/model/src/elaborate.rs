@@ -1285,6 +1285,24 @@ impl<'a> Elab<'a> {
                     .help("add edges, e.g. R1 a b 1k, after the title line"),
             );
         }
+        // A large deck repeats a warning at hundreds of nodes: show the
+        // first few of each kind, then one summary.
+        const SHOW: usize = 10;
+        let total = warns.iter().filter(|d| d.code == codes::NO_EDGE).count();
+        if total > SHOW {
+            let mut seen = 0;
+            warns.retain(|d| {
+                if d.code != codes::NO_EDGE {
+                    return true;
+                }
+                seen += 1;
+                seen <= SHOW
+            });
+            warns.push(Diagnostic::warning(
+                codes::NO_EDGE,
+                format!("… and {} more nodes have no edge", total - SHOW),
+            ));
+        }
         self.diags.extend(warns);
     }
 }

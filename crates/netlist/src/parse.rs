@@ -29,6 +29,7 @@ pub mod codes {
     pub const SUBCKT: &str = "E0141";
     pub const TOO_MANY_ERRORS: &str = "E0199";
     pub const IGNORED: &str = "W0101";
+    pub const TITLE_LIKE_CARD: &str = "W0141";
 }
 
 /// The maximum `.include` nesting depth.
@@ -115,6 +116,18 @@ fn parse_source(
     let text = p.sources.file(fid).text.clone();
     let (title, cards) = lex::cards(fid, &text, true);
     let (title, title_span) = title.unwrap_or_else(|| (String::new(), Span::new(fid, 0, 0)));
+    if looks_like_card(&title) {
+        p.error(
+            Diagnostic::warning(
+                codes::TITLE_LIKE_CARD,
+                "the first line looks like a card, but it is the title",
+            )
+            .at(title_span)
+            .label("read as the title, not as a card")
+            .note("SPICE always reads the first line of a deck as its title")
+            .help("put a title line before it"),
+        );
+    }
     if let Some(c) = canon {
         p.stack.push(c);
     }
@@ -872,7 +885,7 @@ impl Parser {
                     .help("flatten the deck: sncircuit netlists are flat lists of edges, capacitors and sources"))
             }
             "ac" | "noise" | "tf" | "sens" | "pz" | "disto" | "pss" | "sp" => {
-                Err(Diagnostic::error(codes::UNSUPPORTED_DIRECTIVE, format!("analysis `.{dir}` is not supported"))
+                Err(Diagnostic::error(codes::UNSUPPORTED_DIRECTIVE, format!("analysis `.{dir}` is outside sncircuit's networks: it runs .op, .dc and .tran of resistive edges with node capacitors"))
                     .at(dspan)
                     .label("not supported")
                     .help("sncircuit runs .op, .dc and .tran"))
@@ -1196,7 +1209,7 @@ impl Parser {
                     .find(char::is_whitespace)
                     .unwrap_or(card.text.len());
                 let what = match c {
-                    'l' => "inductors (L)",
+                    'l' => "inductors (L) are outside sncircuit's networks",
                     'e' | 'f' | 'g' | 'h' => "controlled sources (E, F, G, H)",
                     'd' => "diodes (D)",
                     'q' | 'j' | 'm' | 'z' => "transistors",
@@ -1206,7 +1219,9 @@ impl Parser {
                     'a' => "XSPICE code models (A)",
                     _ => "",
                 };
-                let msg = if what.is_empty() {
+                let msg = if what.ends_with("networks") {
+                    format!("{what} (resistive edges, node capacitors and sources)")
+                } else if what.is_empty() {
                     format!(
                         "`{}` is not an element, directive or comment",
                         &card.text[..wl]
@@ -1216,8 +1231,10 @@ impl Parser {
                 };
                 let help = if c == 'd' {
                     "model a diode as an edge: a B-source I={is*(exp(V(a,b)/vt)-1)} or R1 a b MODEL with `.model MODEL tunnel(...)`"
+                } else if c == 'l' {
+                    "at DC an inductor is a short: replace it by a 0 V source (V1 a b 0); transients with inductors need another simulator"
                 } else {
-                    "sncircuit elements: R (edge), C (node capacitance), V, I (DC sources), B (behavioural edge I={expr})"
+                    "sncircuit elements: R (edge), C (node capacitance), V, I (sources), B (behavioural edge I={expr}), X (subcircuit instance)"
                 };
                 return Err(Diagnostic::error(codes::UNSUPPORTED_ELEMENT, msg)
                     .at(card.span(0, wl))
@@ -1512,6 +1529,35 @@ fn parse_instance(cx: &CardCtx) -> Result<Instance, Diagnostic> {
         params,
         span: cx.card.full_span(),
     })
+}
+
+/// Whether a title line reads like an element card (`R1 a b 1k`) or a
+/// directive (`.tran 1m 10`): SPICE still takes it as the title.
+fn looks_like_card(title: &str) -> bool {
+    let w: Vec<&str> = title.split_whitespace().collect();
+    let Some(first) = w.first() else { return false };
+    let lower = first.to_ascii_lowercase();
+    if let Some(d) = lower.strip_prefix('.') {
+        return DIRECTIVES.contains(&d)
+            || matches!(d, "ac" | "noise" | "tf" | "print" | "save" | "meas");
+    }
+    // An element name with a digit (`R1`, `Vin2`), two plain node words,
+    // then a value: a title such as "RC filter test 1" is not a card.
+    let word = |t: &str| t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    let element = lower.starts_with(|c: char| "rcvibxl".contains(c))
+        && word(&lower)
+        && lower.chars().any(|c| c.is_ascii_digit());
+    element
+        && w.len() >= 4
+        && word(w[1])
+        && word(w[2])
+        && (lex::spice_number(w[3]).is_some()
+            || w[3].starts_with('{')
+            || matches!(
+                w[3].to_ascii_lowercase().as_str(),
+                "dc" | "pulse" | "sin" | "pwl" | "exp"
+            )
+            || w[3].contains('('))
 }
 
 /// Words that start another part of a source card.
