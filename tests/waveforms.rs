@@ -252,3 +252,113 @@ fn every_waveform_agrees_with_ngspice() {
         );
     }
 }
+
+/// Capacitors between nodes (outside the paper's model, solved with the
+/// capacitance matrix) next to grounded ones, driven by a PULSE and a SIN.
+const FLOATING_CAPS: &str = "\
+floating capacitors
+V1 in 0 PULSE(0 1 0.2m 0.1m 0.1m 1m 3m)
+R1 in a 1k
+C1 a b 1u
+R2 b 0 2k
+Ca a 0 0.5u
+Cb b 0 0.2u
+C2 b c 0.3u
+R3 c 0 1k
+Cc c 0 0.1u
+I1 0 c SIN(0 0.2m 1k)
+.options reltol=1e-6 vntol=1e-9
+.tran 0.02m 4m 0 2u
+.control
+run
+linearize
+wrdata ng.txt v(a) v(b) v(c)
+.endc
+.end
+";
+
+#[test]
+fn floating_capacitors_agree_with_ngspice() {
+    let dir = tempfile::tempdir().unwrap();
+    let deck = write(dir.path(), "fc.cir", FLOATING_CAPS);
+    // `check` says the deck leaves the paper's model, and why.
+    let r = run(&["-q", "check", s(&deck)]);
+    r.ok();
+    assert!(
+        r.stdout
+            .contains("paper model no: capacitor `c1` is between nodes `a` and `b` (and 1 more)"),
+        "{}",
+        r.stdout
+    );
+    if !ngspice_available() {
+        println!("SKIPPED: ngspice not found on PATH");
+        return;
+    }
+    let _ = Command::new("ngspice")
+        .args(["-b", "fc.cir"])
+        .current_dir(dir.path())
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let ng: Vec<Vec<f64>> = std::fs::read_to_string(dir.path().join("ng.txt"))
+        .expect("ngspice wrote its data")
+        .lines()
+        .map(|l| l.split_whitespace().map(|w| w.parse().unwrap()).collect())
+        .collect();
+    let out = dir.path().join("fc.csv");
+    run(&["-q", "tran", s(&deck), "-o", s(&out)]).ok();
+    let csv = Csv::read(&out);
+    assert_eq!(csv.column("time").len(), ng.len());
+    for (j, node) in ["a", "b", "c"].iter().enumerate() {
+        let ours = csv.column(&format!("V({node})"));
+        let worst = ng
+            .iter()
+            .zip(&ours)
+            .map(|(row, v)| (row[2 * j + 1] - v).abs())
+            .fold(0.0f64, f64::max);
+        // Same tolerances as `every_waveform_agrees_with_ngspice`; measured
+        // 7.8e-6 V (a), 6.6e-6 V (b), 7.5e-6 V (c) on swings of 0.2–0.7 V.
+        assert!(
+            worst < 5e-5,
+            "V({node}) differs from ngspice by {worst:e} V"
+        );
+    }
+}
+
+#[test]
+fn floating_capacitors_conserve_charge() {
+    // No source, no path to ground except through capacitors: Σ C·y over
+    // the grounded capacitors is conserved (a floating capacitor moves
+    // charge between its nodes only). Exact up to rounding for BDF.
+    let dir = tempfile::tempdir().unwrap();
+    let deck = write(
+        dir.path(),
+        "q.cir",
+        "q\nR1 a b 1\nC1 a b 2\nR2 b c 1\nC2 a c 0.5\nCa a 0 1\nCb b 0 3\nCc c 0 1\n\
+         .ic V(a)=1 V(b)=-2 V(c)=4\n.tran 0.5 60\n",
+    );
+    let r = run(&[
+        "tran",
+        "--json",
+        s(&deck),
+        "-o",
+        s(&dir.path().join("q.csv")),
+    ]);
+    r.ok();
+    let j = r.json();
+    let (q0, q1) = (
+        j["charge_initial"].as_f64().unwrap(),
+        j["charge_final"].as_f64().unwrap(),
+    );
+    assert_eq!(q0, 1.0 - 6.0 + 4.0);
+    assert!((q1 - q0).abs() < 1e-12, "charge drifted from {q0} to {q1}");
+    // And the network settled to one common value: q0 / Σ C = -1/5.
+    let last = Csv::read(&dir.path().join("q.csv"));
+    for n in ["a", "b", "c"] {
+        let v = *last.column(&format!("V({n})")).last().unwrap();
+        assert!(
+            (v + 0.2).abs() < 1e-4,
+            "V({n}) = {v} at t = 60, expected -0.2"
+        );
+    }
+}

@@ -152,6 +152,19 @@ pub struct Component {
     pub grounded: bool,
 }
 
+/// A capacitor between two nodes (not to ground): the paper's model has
+/// only grounded capacitors; the transient handles it through a capacitance
+/// matrix (see `sncircuit-solve`'s transient).
+#[derive(Debug, Clone)]
+pub struct FloatingCap {
+    pub name: String,
+    pub a: usize,
+    pub b: usize,
+    /// Farads.
+    pub capacitance: f64,
+    pub span: Span,
+}
+
 /// A time-dependent waveform on source `index` of `kind`
 /// (`Circuit::vsources` or `Circuit::isources`). The source's `value` is its
 /// DC value (what `op` and `.dc` use); the transient follows the waveform.
@@ -174,6 +187,8 @@ pub struct Circuit {
     pub options: Options,
     /// Waveforms of time-dependent sources (PULSE, SIN, EXP, PWL).
     pub waves: Vec<SourceWave>,
+    /// Capacitors between two nodes.
+    pub floating_caps: Vec<FloatingCap>,
 }
 
 impl Circuit {
@@ -330,6 +345,20 @@ impl Circuit {
     /// sources), and if not, why. The theory's verdicts (sign classes,
     /// Theorems 1–2, the clusters of Corollaries 1–7) hold only inside it.
     pub fn in_paper_model(&self) -> Result<(), String> {
+        if let Some(k) = self.floating_caps.first() {
+            let more = self.floating_caps.len() - 1;
+            return Err(format!(
+                "capacitor `{}` is between nodes `{}` and `{}`{}: the paper's capacitors are grounded",
+                k.name,
+                self.nodes[k.a].name,
+                self.nodes[k.b].name,
+                if more > 0 {
+                    format!(" (and {more} more)")
+                } else {
+                    String::new()
+                }
+            ));
+        }
         if let Some(w) = self.waves.first() {
             let list = match w.kind {
                 SourceKind::Voltage => &self.vsources,

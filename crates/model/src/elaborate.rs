@@ -647,15 +647,48 @@ impl<'a> Elab<'a> {
                         .at(el.span)
                         .help("remove it"))
                     }
-                    (Term::Node(_), Term::Node(_)) => {
-                        return Err(Diagnostic::error(
-                            codes::BAD_CAPACITOR,
-                            format!("capacitor `{}` is between two nodes; sncircuit capacitors go to ground", el.name.text),
-                        )
-                        .at(el.nodes[1].span)
-                        .label("expected 0 (ground) here")
-                        .note("every node is a grounded capacitor (1 F unless a C card says otherwise)")
-                        .help(format!("write C{} {} 0 value to set that node's capacitance", &el.name.text[1..], el.nodes[0].text)));
+                    (Term::Node(i), Term::Node(j)) => {
+                        if c < 0.0 {
+                            return Err(Diagnostic::error(
+                                codes::BAD_CAPACITOR,
+                                format!("capacitor `{}` has a negative capacitance", el.name.text),
+                            )
+                            .at(v.span)
+                            .label(format!("{c} F"))
+                            .help("capacitances must be ≥ 0"));
+                        }
+                        if let Some(p) = el.params.first() {
+                            return Err(Diagnostic::error(
+                                codes::BAD_CAPACITOR,
+                                format!(
+                                    "`{}=` on capacitor `{}` between two nodes is not supported",
+                                    p.name.text, el.name.text
+                                ),
+                            )
+                            .at(p.name.span)
+                            .help("set initial conditions on the nodes with .ic V(node)=value"));
+                        }
+                        if i == j {
+                            return Err(Diagnostic::error(
+                                codes::SHORTED,
+                                format!(
+                                    "capacitor `{}` has both ends on node `{}`",
+                                    el.name.text, el.nodes[0].text
+                                ),
+                            )
+                            .at(el.nodes[1].span)
+                            .help("connect it between two different nodes"));
+                        }
+                        // Between two nodes: outside the paper's model, but
+                        // the transient solves it (a capacitance matrix).
+                        self.circuit.floating_caps.push(FloatingCap {
+                            name: el.name.text.clone(),
+                            a: i,
+                            b: j,
+                            capacitance: c,
+                            span: el.span,
+                        });
+                        return Ok(());
                     }
                 };
                 if c < 0.0 {

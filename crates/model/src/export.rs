@@ -72,6 +72,11 @@ pub fn to_ngspice(c: &Circuit, opts: &ExportOptions) -> String {
         let name = spice_name('c', &format!("c_{}", n.name), &mut used);
         let _ = writeln!(out, "{name} {} 0 {}", n.name, num(n.capacitance));
     }
+    for k in &c.floating_caps {
+        let name = spice_name('c', &k.name, &mut used);
+        let (a, b) = (&c.nodes[k.a].name, &c.nodes[k.b].name);
+        let _ = writeln!(out, "{name} {a} {b} {}", num(k.capacitance));
+    }
     for e in &c.edges {
         let (a, b) = (c.term_name(e.a), c.term_name(e.b));
         let f = &e.func;

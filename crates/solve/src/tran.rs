@@ -21,6 +21,76 @@ use crate::system::{System, SystemError};
 use sncircuit_model::waveform::Resolved;
 use sncircuit_model::{Circuit, SourceKind};
 
+/// A capacitor between two nodes, discretised: over a step with BDF
+/// coefficients (a1, a2, β) its current C·v̇ is C/(hβ)·(v − a1·vₙ − a2·vₙ₋₁),
+/// a conductance G = C/(hβ) in parallel with a history term. As an edge
+/// ψ(v) = G·(v − v₀) it stamps exactly the capacitance matrix's C/(hβ)
+/// entries into the Newton matrix (the grounded capacitances stay on its
+/// diagonal, the fast path).
+#[derive(Debug)]
+struct Companion {
+    g: f64,
+    v0: f64,
+    traits: sncircuit_model::EdgeTraits,
+}
+
+impl Companion {
+    fn new(g: f64, v0: f64) -> Companion {
+        use sncircuit_model::EdgeFunction;
+        let traits = sncircuit_model::family::linear::Linear::new(g)
+            .traits()
+            .clone();
+        Companion { g, v0, traits }
+    }
+}
+
+impl sncircuit_model::EdgeFunction for Companion {
+    fn family(&self) -> sncircuit_model::Family {
+        sncircuit_model::Family::Linear
+    }
+    fn eval(&self, v: f64) -> f64 {
+        self.g * (v - self.v0)
+    }
+    fn eval_slope(&self, v: f64) -> (f64, f64) {
+        (self.g * (v - self.v0), self.g)
+    }
+    fn cocontent(&self, v: f64) -> f64 {
+        self.g * (0.5 * v * v - self.v0 * v)
+    }
+    fn traits(&self) -> &sncircuit_model::EdgeTraits {
+        &self.traits
+    }
+    fn inverse(&self, i: f64) -> Option<f64> {
+        (self.g > 0.0).then(|| self.v0 + i / self.g)
+    }
+    fn ngspice(&self, v: &str) -> String {
+        format!("{}*({v}-{})", self.g, self.v0)
+    }
+    fn describe(&self) -> String {
+        format!("capacitor companion(g={}, v0={})", self.g, self.v0)
+    }
+    fn params(&self) -> Vec<(&'static str, f64)> {
+        vec![("g", self.g), ("v0", self.v0)]
+    }
+}
+
+/// The circuit with one edge per floating capacitor appended (placeholders
+/// until the first step sets their companions).
+fn with_companions(c: &Circuit, tstep: f64) -> Circuit {
+    let mut t = c.clone();
+    for k in &c.floating_caps {
+        t.edges.push(sncircuit_model::Edge {
+            name: k.name.clone(),
+            a: sncircuit_model::Term::Node(k.a),
+            b: sncircuit_model::Term::Node(k.b),
+            func: std::sync::Arc::new(Companion::new(k.capacitance / tstep, 0.0)),
+            origin: sncircuit_model::EdgeOrigin::Resistor,
+            span: k.span,
+        });
+    }
+    t
+}
+
 /// The time-dependent sources of a transient, with SPICE's defaults filled
 /// in from `tstep`/`tstop`.
 struct Sources {
@@ -174,6 +244,19 @@ pub fn transient(
     spec: &TranSpec,
     backend: BackendChoice,
 ) -> Result<TranResult, TranError> {
+    let with_caps;
+    let first_cap = c.edges.len();
+    let caps: Vec<(usize, usize, f64)> = c
+        .floating_caps
+        .iter()
+        .map(|k| (k.a, k.b, k.capacitance))
+        .collect();
+    let c: &Circuit = if caps.is_empty() {
+        c
+    } else {
+        with_caps = with_companions(c, spec.tstep);
+        &with_caps
+    };
     let mut sys = System::new_transient(c)?;
     // Time-dependent sources: values at t = 0 (SPICE starts a transient
     // from the waveforms' initial values, not their DC values).
@@ -187,7 +270,9 @@ pub fn transient(
         gmin: 0.0,
         itl: o.itl4.max(1),
     };
-    let edges = Edges::new(c, &tol);
+    let mut edges = Edges::new(c, &tol);
+    let mut yhist = vec![0.0; if caps.is_empty() { 0 } else { nn_of(c) }];
+    let mut yhist2 = yhist.clone();
     let lin = LinSolver::new(sys.pattern.clone(), backend)?;
     let mut w = Work::new(&sys, lin);
     let n = sys.nvar;
@@ -358,6 +443,25 @@ pub fn transient(
         } else if sources.timed() {
             sources.set(&mut sys, t + h);
         }
+        if !caps.is_empty() {
+            // Floating capacitors: companions from the potentials at the
+            // history points (sources at those times), then back to t + h.
+            let tprev = if order == 2 {
+                hist[hist.len() - 2].0
+            } else {
+                tn
+            };
+            sources.set(&mut sys, tn);
+            sys.potentials(&xn, &mut yhist);
+            sources.set(&mut sys, tprev);
+            sys.potentials(&xprev, &mut yhist2);
+            sources.set(&mut sys, t + h);
+            for (j, &(a, b, cap_f)) in caps.iter().enumerate() {
+                let v0 = a1 * (yhist[a] - yhist[b]) + a2 * (yhist2[a] - yhist2[b]);
+                edges.funcs[first_cap + j] =
+                    std::sync::Arc::new(Companion::new(cap_f / (h * beta), v0));
+            }
+        }
         let save = st.clone();
         st.x.copy_from_slice(&xpred);
         // v̂ of current-controlled edges from the predicted tensions.
@@ -480,7 +584,7 @@ pub fn transient(
         let l_new = energy(&sys, &edges, &y_new, &mut vbuf);
         let allow = 1e-9 * (l_old.abs() + l_new.abs()) + 1e-13 * l_ref;
         // (Time-dependent sources put energy in: no such bound then.)
-        if order == 2 && !sources.timed() && l_new > l_old + allow {
+        if order == 2 && !sources.timed() && caps.is_empty() && l_new > l_old + allow {
             st = save;
             stats.rejected += 1;
             if crate::newton::debug() {
@@ -643,6 +747,10 @@ pub fn transient(
         stats,
         charge_initial,
     })
+}
+
+fn nn_of(c: &Circuit) -> usize {
+    c.nodes.len()
 }
 
 /// The network's Lyapunov function at potentials y.
