@@ -119,7 +119,21 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         }
     }
     if record.is_empty() {
-        record = (0..c.nodes.len()).collect();
+        // `.save`/`.print` choose the columns when --nodes does not.
+        record = if c.saves.is_empty() {
+            (0..c.nodes.len()).collect()
+        } else {
+            c.saves.clone()
+        };
+    }
+    // `.meas` may need nodes that are not written: recorded after them.
+    let written = record.len();
+    for m in &c.measures {
+        for k in measure_nodes(m) {
+            if !record.contains(&k) {
+                record.push(k);
+            }
+        }
     }
     // Initial state: .ic / --ic (nodes without one start at 0 V, as SPICE's uic),
     // otherwise the DC operating point.
@@ -148,7 +162,7 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         every_step: a.steps,
         steady: a.steady,
     };
-    let r = match transient(c, &spec, a.tol.solver.backend()) {
+    let mut r = match transient(c, &spec, a.tol.solver.backend()) {
         Ok(r) => r,
         Err(TranError::StepTooSmall { time, step, detail }) => {
             return Err(Failure::NoConvergence(format!(
@@ -157,6 +171,11 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         }
         Err(e) => return Err(Failure::NoConvergence(format!("error: the transient failed: {e}\n"))),
     };
+    let measured = measure(c, &record, &r);
+    for row in r.rows.iter_mut() {
+        row.truncate(written);
+    }
+    record.truncate(written);
     let csv = to_csv(c, &record, &r);
     let summary = summarize(c, &a, &r, tstart, tstop, how);
     emit(a.output.as_deref(), &csv)?;
@@ -170,6 +189,10 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
             }
         }
     }
+    // Measurements, as ngspice prints them (after the summary).
+    for line in &measured {
+        eprintln!("{line}");
+    }
     if let Stop::Diverged { time, .. } = &r.stop {
         return Err(crate::out::Failure::Diverged(format!(
             "error: the network diverged at t = {} (potentials beyond ±{}); results up to then were written\n",
@@ -178,6 +201,40 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         )));
     }
     Ok(())
+}
+
+/// The nodes a measurement reads.
+fn measure_nodes(m: &sncircuit_model::measure::Measure) -> Vec<usize> {
+    use sncircuit_model::measure::{Kind, Probe};
+    let p = |p: &Probe| [p.pos, p.neg].into_iter().flatten().collect::<Vec<usize>>();
+    match &m.kind {
+        Kind::FindAt { probe, .. } | Kind::Stat { probe, .. } => p(probe),
+        Kind::When(c) => p(&c.probe),
+        Kind::TrigTarg { trig, targ } => [p(&trig.probe), p(&targ.probe)].concat(),
+    }
+}
+
+/// Evaluates the `.meas` cards on the recorded samples: one line each.
+fn measure(c: &Circuit, record: &[usize], r: &TranResult) -> Vec<String> {
+    let col = |k: Option<usize>| -> Vec<f64> {
+        match k.and_then(|k| record.iter().position(|&x| x == k)) {
+            Some(j) => r.rows.iter().map(|row| row[j]).collect(),
+            None => vec![0.0; r.times.len()],
+        }
+    };
+    c.measures
+        .iter()
+        .map(|m| {
+            let signal = |p: &sncircuit_model::measure::Probe| -> Vec<f64> {
+                let (a, b) = (col(p.pos), col(p.neg));
+                a.iter().zip(&b).map(|(x, y)| x - y).collect()
+            };
+            match m.evaluate(&r.times, &signal) {
+                Ok(v) => v.line(),
+                Err(why) => format!("{:<20}=  failed: {why}", m.name),
+            }
+        })
+        .collect()
 }
 
 fn to_csv(c: &Circuit, record: &[usize], r: &TranResult) -> Vec<u8> {

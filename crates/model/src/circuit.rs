@@ -189,6 +189,10 @@ pub struct Circuit {
     pub waves: Vec<SourceWave>,
     /// Capacitors between two nodes.
     pub floating_caps: Vec<FloatingCap>,
+    /// Nodes named by `.save`/`.print`: the default output columns.
+    pub saves: Vec<usize>,
+    /// `.meas tran` cards.
+    pub measures: Vec<crate::measure::Measure>,
 }
 
 impl Circuit {

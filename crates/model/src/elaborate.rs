@@ -32,6 +32,7 @@ pub mod codes {
     pub const TABLE_FILE: &str = "E0226";
     pub const NO_NODES: &str = "E0227";
     pub const BAD_WAVEFORM: &str = "E0240";
+    pub const MEAS: &str = "E0241";
     pub const PSI0: &str = "W0201";
     pub const NO_EDGE: &str = "W0202";
     pub const UNKNOWN_OPTION: &str = "W0203";
@@ -234,6 +235,16 @@ impl<'a> Elab<'a> {
                     Ok(())
                 }
                 Item::Dc(dc) => self.dc(dc),
+                Item::Save(names) => names.iter().try_for_each(|n| {
+                    let k = self.meas_node(n)?;
+                    if let Some(k) = k {
+                        if !self.circuit.saves.contains(&k) {
+                            self.circuit.saves.push(k);
+                        }
+                    }
+                    Ok(())
+                }),
+                Item::Meas(m) => self.meas(m),
                 Item::Tran(t) => self.tran(t),
                 Item::Options(opts) => {
                     for o in opts {
@@ -1102,6 +1113,89 @@ impl<'a> Elab<'a> {
             start,
             stop,
             step,
+        });
+        Ok(())
+    }
+
+    /// A node of `.save`/`.meas` (None: ground).
+    fn meas_node(&self, n: &Name) -> Result<Option<usize>, Diagnostic> {
+        if n.text == "0" || n.text == "gnd" {
+            return Ok(None);
+        }
+        if let Some(k) = self.circuit.node(&n.text) {
+            return Ok(Some(k));
+        }
+        if self.failed_nodes.contains(&n.text) {
+            return Err(follow_on(n.span));
+        }
+        let names: Vec<&str> = self.circuit.node_index.keys().map(String::as_str).collect();
+        let d = Diagnostic::error(codes::MEAS, format!("no node named `{}`", n.text))
+            .at(n.span)
+            .label("not a node of the circuit");
+        Err(match suggest(&n.text, &names) {
+            Some(s) => d.help(format!("did you mean `{s}`?")),
+            None => d.help("name a node that an element connects to"),
+        })
+    }
+
+    fn meas(&mut self, m: &MeasDef) -> Result<(), Diagnostic> {
+        use crate::measure::{Cond, Kind, Measure, Probe};
+        let probe = |e: &Self, p: &sncircuit_netlist::ast::Probe| -> Result<Probe, Diagnostic> {
+            Ok(Probe {
+                pos: e.meas_node(&p.pos)?,
+                neg: match &p.neg {
+                    Some(n) => e.meas_node(n)?,
+                    None => None,
+                },
+            })
+        };
+        let cond = |e: &Self, c: &MeasCond| -> Result<Cond, Diagnostic> {
+            Ok(Cond {
+                probe: probe(e, &c.probe)?,
+                val: e.constant(&c.val, "a .meas value")?,
+                crossing: c.crossing,
+                td: match &c.td {
+                    Some(t) => e.constant(t, "td")?,
+                    None => 0.0,
+                },
+            })
+        };
+        let opt = |e: &Self, x: &Option<SExpr>, what: &str| -> Result<Option<f64>, Diagnostic> {
+            x.as_ref().map(|x| e.constant(x, what)).transpose()
+        };
+        let kind = match &m.kind {
+            MeasKind::FindAt { probe: p, at } => Kind::FindAt {
+                probe: probe(self, p)?,
+                at: self.constant(at, "at")?,
+            },
+            MeasKind::When(c) => Kind::When(cond(self, c)?),
+            MeasKind::Stat {
+                stat,
+                probe: p,
+                from,
+                to,
+            } => Kind::Stat {
+                stat: *stat,
+                probe: probe(self, p)?,
+                from: opt(self, from, "from")?,
+                to: opt(self, to, "to")?,
+            },
+            MeasKind::TrigTarg { trig, targ } => Kind::TrigTarg {
+                trig: cond(self, trig)?,
+                targ: cond(self, targ)?,
+            },
+        };
+        if self.circuit.measures.iter().any(|x| x.name == m.name.text) {
+            return Err(Diagnostic::error(
+                codes::DUPLICATE,
+                format!("measurement `{}` is defined twice", m.name.text),
+            )
+            .at(m.name.span)
+            .help("rename one of them"));
+        }
+        self.circuit.measures.push(Measure {
+            name: m.name.text.clone(),
+            kind,
         });
         Ok(())
     }

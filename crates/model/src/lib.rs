@@ -30,6 +30,7 @@ pub mod export;
 pub mod expr;
 pub mod family;
 pub mod gen;
+pub mod measure;
 pub mod waveform;
 
 pub use circuit::*;

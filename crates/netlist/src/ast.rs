@@ -200,10 +200,74 @@ pub enum Item {
     Dc(DcDef),
     Tran(TranDef),
     Options(Vec<OptionDef>),
+    /// `.save` / `.print` / `.probe`: the node voltages named (`v(x)`).
+    Save(Vec<Name>),
+    /// `.meas tran …`.
+    Meas(MeasDef),
     /// `.subckt` … `.ends` (removed by flattening before elaboration).
     Subckt(SubcktDef),
     /// `X` instance of a subcircuit (removed by flattening).
     Instance(Instance),
+}
+
+/// A node voltage `V(a)` or `V(a,b)` in a `.meas` card.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Probe {
+    pub pos: Name,
+    pub neg: Option<Name>,
+}
+
+/// Which crossing of a `.meas` condition: `rise=n`, `fall=n`, `cross=n`
+/// (n ≥ 1, or `last`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Crossing {
+    Rise(Option<u32>),
+    Fall(Option<u32>),
+    Cross(Option<u32>),
+}
+
+/// `V(x)=value` or `V(x) val=value` with its crossing and delay.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasCond {
+    pub probe: Probe,
+    pub val: Expr,
+    pub crossing: Crossing,
+    pub td: Option<Expr>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeasStat {
+    Avg,
+    Min,
+    Max,
+    Pp,
+    Rms,
+    Integ,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum MeasKind {
+    /// `find V(x) at=t`.
+    FindAt { probe: Probe, at: Expr },
+    /// `when V(x)=v …`: the time of the crossing.
+    When(MeasCond),
+    /// `avg|min|max|pp|rms|integ V(x) [from=t1] [to=t2]`.
+    Stat {
+        stat: MeasStat,
+        probe: Probe,
+        from: Option<Expr>,
+        to: Option<Expr>,
+    },
+    /// `trig V(x) val=… rise=… targ V(y) val=… fall=…`: targ − trig.
+    TrigTarg { trig: MeasCond, targ: MeasCond },
+}
+
+/// `.meas tran NAME …`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasDef {
+    pub name: Name,
+    pub kind: MeasKind,
+    pub span: Span,
 }
 
 /// `.subckt NAME port… [params:] [p=default …]` … `.ends`.

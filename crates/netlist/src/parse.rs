@@ -527,6 +527,179 @@ impl Parser {
         }
     }
 
+    /// `.save v(a) v(b)…`, `.print tran v(a)…`: the node voltages become
+    /// the default output columns. Currents (`i(…)`), `all` and other
+    /// output variables are ignored with a warning.
+    fn save(&mut self, cx: &CardCtx, dir: &str, after: usize) -> Result<Option<Item>, Diagnostic> {
+        let toks = lex::tokens(&cx.card.text, after).map_err(|e| cx.lex_err(e))?;
+        let mut names = Vec::new();
+        let mut skipped: Vec<String> = Vec::new();
+        let mut i = 0;
+        while i < toks.len() {
+            let t = &toks[i];
+            let w = t.word().map(str::to_ascii_lowercase);
+            if (dir == "print" || dir == "probe")
+                && i == 0
+                && matches!(w.as_deref(), Some("tran" | "dc" | "op" | "ac"))
+            {
+                i += 1;
+                continue;
+            }
+            if w.as_deref() == Some("v")
+                && toks.get(i + 1).map(|t| &t.kind) == Some(&TokKind::LParen)
+            {
+                if let (Some(n), Some(close)) = (toks.get(i + 2), toks.get(i + 3)) {
+                    if close.kind == TokKind::RParen && n.word().is_some() {
+                        names.push(cx.name(n).unwrap());
+                        i += 4;
+                        continue;
+                    }
+                }
+            }
+            // Anything else: skip one output variable (a word and its parentheses).
+            let start = t.lo;
+            let mut end = t.hi;
+            i += 1;
+            if toks.get(i).map(|t| &t.kind) == Some(&TokKind::LParen) {
+                while i < toks.len() {
+                    end = toks[i].hi;
+                    i += 1;
+                    if toks[i - 1].kind == TokKind::RParen {
+                        break;
+                    }
+                }
+            }
+            skipped.push(cx.card.text[start..end].to_string());
+        }
+        if !skipped.is_empty() {
+            self.error(
+                Diagnostic::warning(
+                    codes::IGNORED,
+                    format!("`.{dir}`: {} ignored", skipped.join(" ")),
+                )
+                .at(cx.card.full_span())
+                .note("sncircuit's output columns are node voltages v(node); branch currents and `all` are not written"),
+            );
+        }
+        Ok((!names.is_empty()).then_some(Item::Save(names)))
+    }
+
+    /// `.meas tran NAME find V(x) at=T | when V(x)=V [rise|fall|cross=N]
+    /// [td=T] | avg|min|max|pp|rms|integ V(x) [from=T] [to=T] | trig COND
+    /// targ COND`.
+    fn meas(&mut self, cx: &CardCtx, after: usize) -> Result<Option<Item>, Diagnostic> {
+        let toks = lex::tokens(&cx.card.text, after).map_err(|e| cx.lex_err(e))?;
+        let help = "write .meas tran NAME find V(x) at=1m, … when V(x)=0.5 rise=1, … max V(x) from=0 to=1m, … trig V(a) val=0.5 rise=1 targ V(b) val=0.5 rise=1";
+        let mut i = 0;
+        let Some(a) = toks.first().and_then(|t| t.word()) else {
+            return Err(Diagnostic::error(
+                codes::MISSING_FIELD,
+                "`.meas` needs an analysis and a name",
+            )
+            .at(cx.card.full_span())
+            .help(help));
+        };
+        if !a.eq_ignore_ascii_case("tran") {
+            self.error(
+                Diagnostic::warning(
+                    codes::IGNORED,
+                    format!("`.meas {a}` ignored: sncircuit measures transients only"),
+                )
+                .at(cx.tspan(&toks[0])),
+            );
+            return Ok(None);
+        }
+        i += 1;
+        let Some(name) = toks.get(i).and_then(|t| cx.name(t)) else {
+            return Err(
+                Diagnostic::error(codes::MISSING_FIELD, "`.meas tran` needs a name")
+                    .at(cx.card.full_span())
+                    .help(help),
+            );
+        };
+        i += 1;
+        let Some(kt) = toks.get(i) else {
+            return Err(Diagnostic::error(
+                codes::MISSING_FIELD,
+                format!("`.meas tran {}` measures nothing", name.text),
+            )
+            .at(name.span)
+            .help(help));
+        };
+        let kw = kt.word().map(str::to_ascii_lowercase).unwrap_or_default();
+        i += 1;
+        let kind = match kw.as_str() {
+            "find" => {
+                let probe = meas_probe(cx, &toks, &mut i)?;
+                let kv = meas_keys(cx, &toks, &mut i)?;
+                let Some(at) = kv.iter().find(|(k, _)| k == "at").map(|(_, v)| v.clone()) else {
+                    return Err(Diagnostic::error(codes::MISSING_FIELD, "`find` needs at=TIME")
+                        .at(cx.card.full_span())
+                        .help("write .meas tran v1ms find V(out) at=1m (find … when … is not supported)"));
+                };
+                MeasKind::FindAt { probe, at }
+            }
+            "when" => MeasKind::When(meas_cond(cx, &toks, &mut i)?),
+            "avg" | "min" | "max" | "pp" | "rms" | "integ" | "integral" => {
+                let stat = match kw.as_str() {
+                    "avg" => MeasStat::Avg,
+                    "min" => MeasStat::Min,
+                    "max" => MeasStat::Max,
+                    "pp" => MeasStat::Pp,
+                    "rms" => MeasStat::Rms,
+                    _ => MeasStat::Integ,
+                };
+                let probe = meas_probe(cx, &toks, &mut i)?;
+                let kv = meas_keys(cx, &toks, &mut i)?;
+                let get = |k: &str| kv.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+                MeasKind::Stat {
+                    stat,
+                    probe,
+                    from: get("from"),
+                    to: get("to"),
+                }
+            }
+            "trig" => {
+                let trig = meas_cond(cx, &toks, &mut i)?;
+                if !toks
+                    .get(i)
+                    .and_then(|t| t.word())
+                    .is_some_and(|w| w.eq_ignore_ascii_case("targ"))
+                {
+                    return Err(Diagnostic::error(
+                        codes::MISSING_FIELD,
+                        "`trig` needs a `targ` condition",
+                    )
+                    .at(cx.card.full_span())
+                    .help(help));
+                }
+                i += 1;
+                let targ = meas_cond(cx, &toks, &mut i)?;
+                MeasKind::TrigTarg { trig, targ }
+            }
+            _ => return Err(Diagnostic::error(
+                codes::BAD_VALUE,
+                format!("`.meas` form `{kw}` is not supported"),
+            )
+            .at(cx.tspan(kt))
+            .help(
+                "sncircuit measures: find … at=, when, avg, min, max, pp, rms, integ, trig … targ",
+            )),
+        };
+        if let Some(t) = toks.get(i) {
+            return Err(
+                Diagnostic::error(codes::EXTRA_TOKENS, "unexpected text in `.meas`")
+                    .at(cx.span(t.lo, toks.last().unwrap().hi))
+                    .help(help),
+            );
+        }
+        Ok(Some(Item::Meas(MeasDef {
+            name,
+            kind,
+            span: cx.card.full_span(),
+        })))
+    }
+
     /// Adds an item to the innermost open `.subckt`, or to the deck.
     fn push_item(&mut self, item: Item) {
         match self.open.last_mut() {
@@ -833,7 +1006,9 @@ impl Parser {
                 }
                 Ok(Some(Item::Options(out)))
             }
-            "save" | "print" | "plot" | "probe" | "meas" | "measure" | "temp" | "width" | "four" | "global"
+            "save" | "print" | "probe" => self.save(cx, dir, after),
+            "meas" | "measure" => self.meas(cx, after),
+            "plot" | "temp" | "width" | "four" | "global"
             | "csparam" | "nodeset" => {
                 self.error(
                     Diagnostic::warning(codes::IGNORED, format!("`.{dir}` is ignored by sncircuit"))
@@ -1528,6 +1703,143 @@ fn parse_instance(cx: &CardCtx) -> Result<Instance, Diagnostic> {
         subckt,
         params,
         span: cx.card.full_span(),
+    })
+}
+
+/// `V(a)` or `V(a,b)` at `toks[*i]`.
+fn meas_probe(cx: &CardCtx, toks: &[Tok], i: &mut usize) -> Result<Probe, Diagnostic> {
+    let bad = |t: Option<&Tok>| {
+        Diagnostic::error(
+            codes::BAD_VALUE,
+            "expected a node voltage V(node) or V(node,node)",
+        )
+        .at(t
+            .map(|t| cx.tspan(t))
+            .unwrap_or_else(|| cx.card.full_span()))
+        .help("`.meas` measures node voltages; branch currents i(…) are not supported")
+    };
+    let v = toks.get(*i);
+    if !v
+        .and_then(|t| t.word())
+        .is_some_and(|w| w.eq_ignore_ascii_case("v"))
+        || toks.get(*i + 1).map(|t| &t.kind) != Some(&TokKind::LParen)
+    {
+        return Err(bad(v));
+    }
+    let Some(pos) = toks.get(*i + 2).and_then(|t| cx.name(t)) else {
+        return Err(bad(toks.get(*i + 2)));
+    };
+    let mut j = *i + 3;
+    let mut neg = None;
+    if toks.get(j).map(|t| &t.kind) == Some(&TokKind::Comma) {
+        neg = toks.get(j + 1).and_then(|t| cx.name(t));
+        if neg.is_none() {
+            return Err(bad(toks.get(j + 1)));
+        }
+        j += 2;
+    }
+    if toks.get(j).map(|t| &t.kind) != Some(&TokKind::RParen) {
+        return Err(bad(toks.get(j)));
+    }
+    *i = j + 1;
+    Ok(Probe { pos, neg })
+}
+
+/// `key=value` pairs of a `.meas` card (keys lower case; `last` is kept as
+/// the value −1).
+fn meas_keys(
+    cx: &CardCtx,
+    toks: &[Tok],
+    i: &mut usize,
+) -> Result<Vec<(String, SExpr)>, Diagnostic> {
+    let mut out = Vec::new();
+    while let (Some(k), Some(eq), Some(v)) = (toks.get(*i), toks.get(*i + 1), toks.get(*i + 2)) {
+        let Some(kw) = k.word().map(str::to_ascii_lowercase) else {
+            break;
+        };
+        if eq.kind != TokKind::Eq
+            || !matches!(
+                kw.as_str(),
+                "at" | "val" | "rise" | "fall" | "cross" | "td" | "from" | "to"
+            )
+        {
+            break;
+        }
+        let value = if v.word().is_some_and(|w| w.eq_ignore_ascii_case("last")) {
+            SExpr::num(-1.0, cx.tspan(v))
+        } else {
+            cx.value_or_name(v, &format!("a value for `{kw}`"))?
+        };
+        out.push((kw, value));
+        *i += 3;
+    }
+    Ok(out)
+}
+
+/// `V(x)=value [keys]` or `V(x) val=value [keys]`.
+fn meas_cond(cx: &CardCtx, toks: &[Tok], i: &mut usize) -> Result<MeasCond, Diagnostic> {
+    let probe = meas_probe(cx, toks, i)?;
+    let mut val = None;
+    if toks.get(*i).map(|t| &t.kind) == Some(&TokKind::Eq) {
+        let Some(v) = toks.get(*i + 1) else {
+            return Err(Diagnostic::error(
+                codes::MISSING_FIELD,
+                "a `.meas` condition needs a value",
+            )
+            .at(cx.card.full_span()));
+        };
+        val = Some(cx.value_or_name(v, "a crossing value")?);
+        *i += 2;
+    }
+    let kv = meas_keys(cx, toks, i)?;
+    let get = |k: &str| kv.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+    let val = val.or_else(|| get("val")).ok_or_else(|| {
+        Diagnostic::error(
+            codes::MISSING_FIELD,
+            "a `.meas` condition needs a value: V(x)=v or val=v",
+        )
+        .at(cx.card.full_span())
+    })?;
+    let n = |e: Option<SExpr>| -> Result<Option<u32>, Diagnostic> {
+        match e {
+            None => Ok(Some(1)),
+            Some(SExpr {
+                kind: SExprKind::Num(x),
+                ..
+            }) if x == -1.0 => Ok(None),
+            Some(SExpr {
+                kind: SExprKind::Num(x),
+                span,
+            }) => {
+                if x >= 1.0 && x.fract() == 0.0 && x < 1e9 {
+                    Ok(Some(x as u32))
+                } else {
+                    Err(Diagnostic::error(
+                        codes::BAD_VALUE,
+                        "rise=, fall= and cross= count crossings from 1 (or last)",
+                    )
+                    .at(span))
+                }
+            }
+            Some(e) => Err(Diagnostic::error(
+                codes::BAD_VALUE,
+                "rise=, fall= and cross= take a number or last",
+            )
+            .at(e.span)),
+        }
+    };
+    let crossing = if let Some(e) = get("rise") {
+        Crossing::Rise(n(Some(e))?)
+    } else if let Some(e) = get("fall") {
+        Crossing::Fall(n(Some(e))?)
+    } else {
+        Crossing::Cross(n(get("cross"))?)
+    };
+    Ok(MeasCond {
+        probe,
+        val,
+        crossing,
+        td: get("td"),
     })
 }
 
