@@ -440,6 +440,54 @@ impl<'a> Elab<'a> {
             })?;
             return Ok(ModelBase::Pwl(Arc::new(table)));
         }
+        if matches!(m.family.text.as_str(), "r" | "res") {
+            // ngspice's resistor model: a default resistance; the
+            // temperature coefficients have no effect at TEMP = TNOM.
+            let mut r = None;
+            for p in &m.params {
+                match p.name.text.as_str() {
+                    "r" | "res" | "resistance" => {
+                        r = Some((
+                            self.constant(&p.value, "the model resistance")?,
+                            p.value.span,
+                        ))
+                    }
+                    "tc1" | "tc2" | "tce" | "tnom" => {
+                        self.constant(&p.value, &format!("`{}`", p.name.text))?;
+                    }
+                    _ => {
+                        return Err(unknown_param(
+                            &p.name,
+                            "resistor model",
+                            &[
+                                ParamSpec {
+                                    name: "r",
+                                    default: None,
+                                    doc: "",
+                                },
+                                ParamSpec {
+                                    name: "tc1",
+                                    default: None,
+                                    doc: "",
+                                },
+                                ParamSpec {
+                                    name: "tc2",
+                                    default: None,
+                                    doc: "",
+                                },
+                                ParamSpec {
+                                    name: "tnom",
+                                    default: None,
+                                    doc: "",
+                                },
+                            ],
+                            false,
+                        ))
+                    }
+                }
+            }
+            return Ok(ModelBase::Resistor { r });
+        }
         let Some(def) = family::lookup(&m.family.text) else {
             let mut names: Vec<&str> = family::REGISTRY.iter().map(|f| f.name).collect();
             names.push("pwl");
@@ -933,7 +981,48 @@ impl<'a> Elab<'a> {
         mult: f64,
         el: &Element,
     ) -> Result<EdgeFn, Diagnostic> {
+        if el.value.is_some() && !matches!(base, ModelBase::Resistor { .. }) {
+            let v = el.value.as_ref().expect("checked");
+            return Err(Diagnostic::error(
+                codes::UNKNOWN_PARAMETER,
+                format!(
+                    "edge `{}` gives both a value and an edge-family model",
+                    el.name.text
+                ),
+            )
+            .at(v.span)
+            .label("a resistance value")
+            .help(
+                "an edge of a .model family takes its parameters from the model: remove the value",
+            ));
+        }
         match base {
+            ModelBase::Resistor { r } => {
+                if let Some(p) = inst.first() {
+                    return Err(unknown_param(&p.name, "resistor", &[], true));
+                }
+                let (r, span) = match (&el.value, r) {
+                    (Some(v), _) => (self.constant(v, "the resistance")?, v.span),
+                    (None, Some((r, s))) => (*r, *s),
+                    (None, None) => {
+                        return Err(Diagnostic::error(
+                            codes::MISSING_PARAMETER,
+                            format!("resistor `{}` has no resistance", el.name.text),
+                        )
+                        .at(el.span)
+                        .help("give a value (R1 a b 1k RMOD) or r= on the .model card"))
+                    }
+                };
+                if r == 0.0 {
+                    return Err(Diagnostic::error(
+                        codes::ZERO_RESISTANCE,
+                        format!("resistor `{}` has zero resistance", el.name.text),
+                    )
+                    .at(span)
+                    .help("use a 0 V voltage source to join two nodes"));
+                }
+                Ok(Arc::new(Linear::new(mult / r)))
+            }
             ModelBase::Pwl(t) => {
                 if let Some(p) = inst.first() {
                     return Err(unknown_param(
@@ -1482,6 +1571,11 @@ fn annotate_instances(instances: &[InstanceOrigin], sources: &SourceMap, diags: 
 #[derive(Debug, Clone)]
 enum ModelBase {
     Pwl(Arc<Pwl>),
+    /// `.model NAME R(r=…)`: a linear resistor, its value on the card or
+    /// the model's `r`.
+    Resistor {
+        r: Option<(f64, Span)>,
+    },
     Family {
         def: &'static family::FamilyDef,
         values: Vec<Option<(f64, Span)>>,

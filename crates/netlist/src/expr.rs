@@ -453,8 +453,12 @@ impl<'a> P<'a> {
                     ));
                 }
                 self.enter(start)?;
-                let (rest, args) = self.args(inner, &lname)?;
+                let (rest, mut args) = self.args(inner, &lname)?;
                 self.depth -= 1;
+                // ngspice accepts max(x) and min(x) of one value: x itself.
+                if args.len() == 1 && matches!(lname.as_str(), "max" | "min") {
+                    return Ok((rest, args.pop().expect("one argument")));
+                }
                 return Ok((rest, self.node(ExprKind::Call(lname, args), start, rest)));
             }
             return Ok((rest, self.node(ExprKind::Ident(lname), start, rest)));

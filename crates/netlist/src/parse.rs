@@ -1559,6 +1559,17 @@ impl Parser {
                         i = 1;
                     }
                 }
+                // `R1 a b 1k RMOD`: a value, then a resistor model.
+                if kind == ElementKind::R && el.value.is_some() {
+                    if let Some(t) = rest.get(1) {
+                        if t.word().is_some_and(|w| lex::number_prefix(w).is_none())
+                            && rest.get(2).map(|t| &t.kind) != Some(&TokKind::Eq)
+                        {
+                            el.model = cx.name(t);
+                            i = 2;
+                        }
+                    }
+                }
                 el.params = cx.params(&rest[i..], letter)?;
                 if el.value.is_none() && el.model.is_none() {
                     // `r=` / `c=` forms.
