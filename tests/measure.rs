@@ -21,7 +21,7 @@ fn lines(text: &str) -> BTreeMap<String, Vec<f64>> {
         }
         let nums: Vec<f64> = rest
             .split_whitespace()
-            .filter_map(|w| w.trim_end_matches(|c| c == '=').parse().ok())
+            .filter_map(|w| w.trim_end_matches('=').parse().ok())
             .collect();
         if !nums.is_empty() {
             out.insert(name.to_string(), nums);

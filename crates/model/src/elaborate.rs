@@ -981,8 +981,7 @@ impl<'a> Elab<'a> {
         mult: f64,
         el: &Element,
     ) -> Result<EdgeFn, Diagnostic> {
-        if el.value.is_some() && !matches!(base, ModelBase::Resistor { .. }) {
-            let v = el.value.as_ref().expect("checked");
+        if let (Some(v), false) = (&el.value, matches!(base, ModelBase::Resistor { .. })) {
             return Err(Diagnostic::error(
                 codes::UNKNOWN_PARAMETER,
                 format!(

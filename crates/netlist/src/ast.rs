@@ -203,7 +203,7 @@ pub enum Item {
     /// `.save` / `.print` / `.probe`: the node voltages named (`v(x)`).
     Save(Vec<Name>),
     /// `.meas tran …`.
-    Meas(MeasDef),
+    Meas(Box<MeasDef>),
     /// `.subckt` … `.ends` (removed by flattening before elaboration).
     Subckt(SubcktDef),
     /// `X` instance of a subcircuit (removed by flattening).
@@ -259,7 +259,10 @@ pub enum MeasKind {
         to: Option<Expr>,
     },
     /// `trig V(x) val=… rise=… targ V(y) val=… fall=…`: targ − trig.
-    TrigTarg { trig: MeasCond, targ: MeasCond },
+    TrigTarg {
+        trig: Box<MeasCond>,
+        targ: Box<MeasCond>,
+    },
 }
 
 /// `.meas tran NAME …`.

@@ -675,7 +675,10 @@ impl Parser {
                 }
                 i += 1;
                 let targ = meas_cond(cx, &toks, &mut i)?;
-                MeasKind::TrigTarg { trig, targ }
+                MeasKind::TrigTarg {
+                    trig: Box::new(trig),
+                    targ: Box::new(targ),
+                }
             }
             _ => return Err(Diagnostic::error(
                 codes::BAD_VALUE,
@@ -693,11 +696,11 @@ impl Parser {
                     .help(help),
             );
         }
-        Ok(Some(Item::Meas(MeasDef {
+        Ok(Some(Item::Meas(Box::new(MeasDef {
             name,
             kind,
             span: cx.card.full_span(),
-        })))
+        }))))
     }
 
     /// Adds an item to the innermost open `.subckt`, or to the deck.
@@ -730,7 +733,7 @@ impl Parser {
                 let sec = sec.to_ascii_lowercase();
                 self.include_tokens(
                     cx,
-                    &[file.clone()],
+                    std::slice::from_ref(file),
                     base,
                     depth,
                     Some((sec, cx.tspan(section))),
@@ -1304,7 +1307,7 @@ impl Parser {
             j += 1;
         }
         // PWL: r= / td= may follow the parentheses.
-        while kind == WaveKind::Pwl {
+        while kind == WaveKind::Pwl && j < rest.len() {
             let (Some(t), Some(eq), Some(v)) = (rest.get(j), rest.get(j + 1), rest.get(j + 2))
             else {
                 break;
@@ -1815,9 +1818,9 @@ fn meas_cond(cx: &CardCtx, toks: &[Tok], i: &mut usize) -> Result<MeasCond, Diag
         match e {
             None => Ok(Some(1)),
             Some(SExpr {
-                kind: SExprKind::Num(x),
+                kind: SExprKind::Num(-1.0),
                 ..
-            }) if x == -1.0 => Ok(None),
+            }) => Ok(None),
             Some(SExpr {
                 kind: SExprKind::Num(x),
                 span,
