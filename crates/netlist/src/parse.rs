@@ -830,10 +830,16 @@ impl Parser {
                 )
             }
         };
-        if let Some(pos) = self.stack.iter().position(|p| *p == canon) {
+        // A library section is its own unit: a section may read another
+        // section of the same file (common in PDK libraries).
+        let key = match &section {
+            Some((sec, _)) => PathBuf::from(format!("{}#{sec}", canon.display())),
+            None => canon.clone(),
+        };
+        if let Some(pos) = self.stack.iter().position(|p| *p == key) {
             let chain: Vec<String> = self.stack[pos..]
                 .iter()
-                .chain(std::iter::once(&canon))
+                .chain(std::iter::once(&key))
                 .map(|p| p.display().to_string())
                 .collect();
             return self.error(
@@ -886,7 +892,7 @@ impl Parser {
                 }
             }
         }
-        self.stack.push(canon.clone());
+        self.stack.push(key);
         let inc_base = canon.parent().map(Path::to_path_buf);
         self.run(cards, inc_base.as_deref(), depth + 1);
         self.stack.pop();
