@@ -172,13 +172,21 @@ fn a_lib_section_may_read_another_section_of_its_file() {
     )
     .unwrap();
     let deck = dir.path().join("d.cir");
-    std::fs::write(&deck, "d\n.lib 'pdk.lib' tt\nR1 a 0 {rtt}\nI1 0 a 1m\n.op\n").unwrap();
+    std::fs::write(
+        &deck,
+        "d\n.lib 'pdk.lib' tt\nR1 a 0 {rtt}\nI1 0 a 1m\n.op\n",
+    )
+    .unwrap();
     let r = run(&["-q", "op", "--json", s(&deck)]);
     r.ok();
     // 1 mA into 2 kΩ.
     assert_eq!(r.json()["nodes"][0][1].as_f64(), Some(2.0));
     // A section that reads itself is a cycle.
-    std::fs::write(dir.path().join("loop.lib"), ".lib a\n.lib 'loop.lib' a\n.endl\n").unwrap();
+    std::fs::write(
+        dir.path().join("loop.lib"),
+        ".lib a\n.lib 'loop.lib' a\n.endl\n",
+    )
+    .unwrap();
     let deck = dir.path().join("e.cir");
     std::fs::write(&deck, "e\n.lib 'loop.lib' a\nR1 a 0 1\n").unwrap();
     run(&["check", s(&deck)]).code(2).stderr_has("cycle");

@@ -118,9 +118,9 @@ case!(
     "t\nR1 a 0 1k\n.tram 0.1 10\n"
 );
 case!(
-    pulse_source,
+    sffm_source,
     "E0107",
-    "t\nR1 a 0 1k\nV1 a 0 PULSE(0 1 0 1n 1n 1u 2u)\n"
+    "t\nR1 a 0 1k\nV1 a 0 SFFM(0 1 1k 5 1)\n"
 );
 case!(
     behavioural_voltage_source,
@@ -136,9 +136,9 @@ case!(
 case!(param_without_equals, "E0109", "t\n.param a 1\nR1 a 0 1k\n");
 case!(op_with_arguments, "E0110", "t\nR1 a 0 1k\n.op all\n");
 case!(
-    subckt_unsupported,
-    "E0111",
-    "t\n.subckt div a b\nR1 a b 1k\n.ends\n"
+    subckt_without_ends,
+    "E0141",
+    "t\n.subckt div a b\nR1 a b 1k\n"
 );
 case!(
     include_missing_file,
@@ -225,9 +225,9 @@ case!(
     "t\nR1 a 0 1k\nR1 a b 2k\nR2 b 0 1k\n"
 );
 case!(
-    capacitor_between_nodes,
+    capacitor_ground_to_ground,
     "E0213",
-    "t\nR1 a b 1k\nR2 b 0 1k\nC1 a b 1u\n"
+    "t\nR1 a b 1k\nR2 b 0 1k\nC1 0 0 1u\n"
 );
 case!(zero_resistance, "E0214", "t\nR1 a 0 0\n");
 case!(shorted_edge, "E0215", "t\nR1 a a 1k\nR2 a 0 1k\n");

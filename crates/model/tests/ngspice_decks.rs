@@ -313,7 +313,9 @@ fn dialect_details() {
     assert_eq!(n2.ic, Some(0.25));
     assert_close!(param(&c, "b7", "w"), 2.0);
 
-    // Ignored ngspice directives and a .control block give warnings, not errors.
+    // Ignored ngspice directives and a .control block give warnings, not
+    // errors; `.print tran v(a)` is an output request (no warning), `.save
+    // all` is ignored (one warning).
     let parsed = parse_str(
         "d.cir",
         "t\nR1 a 0 1k\n.save all\n.print tran v(a)\n.control\nrun\nplot v(a)\n.endc\n.op\n",
@@ -322,7 +324,7 @@ fn dialect_details() {
     let e = elaborate(&parsed);
     assert!(!e.has_errors(), "{}", render(&parsed, &e.diagnostics));
     let w: Vec<&str> = e.diagnostics.iter().map(|d| d.code).collect();
-    assert_eq!(w, ["W0101", "W0101", "W0101"]);
+    assert_eq!(w, ["W0101", "W0101"]);
 }
 
 /// Each variant breaks one card of [`DECK`]; it must be rejected with the
@@ -396,7 +398,7 @@ fn malformed_variants_are_rejected_where_they_are_wrong() {
             "3:17",
             "0",
         ),
-        ("C1 v1 0 {cnode}", "C1 v1 v2 {cnode}", "E0213", "15:7", "v2"),
+        ("C1 v1 0 {cnode}", "C1 v1 v1 {cnode}", "E0215", "15:7", "v1"),
         (
             "R2 v3 0 4.7MEG",
             "R2 v3 0 4.7MEG2",
@@ -414,10 +416,10 @@ fn malformed_variants_are_rejected_where_they_are_wrong() {
         ),
         (
             "V1 v4 0 DC 1.5",
-            "V1 v4 0 SIN(0 1 1k)",
+            "V1 v4 0 SFFM(0 1 1k)",
             "E0107",
             "17:9",
-            "SIN",
+            "SFFM",
         ),
         (
             "R3 v4 v1 1kOhm // a C++-style comment, as ngspice allows",
