@@ -144,7 +144,21 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         }
     }
     if record.is_empty() {
-        record = (0..c.nodes.len()).collect();
+        // `.save`/`.print` choose the columns when --nodes does not.
+        record = if c.saves.is_empty() {
+            (0..c.nodes.len()).collect()
+        } else {
+            c.saves.clone()
+        };
+    }
+    // `.meas` may need nodes that are not written: recorded after them.
+    let written = record.len();
+    for m in &c.measures {
+        for k in measure_nodes(m) {
+            if !record.contains(&k) {
+                record.push(k);
+            }
+        }
     }
     // Every output is opened (checked) before the work starts.
     let inputs = crate::out::inputs(&l.parsed);
@@ -156,7 +170,11 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     };
     let format = Format::of(a.output.as_deref(), a.view.raw_format);
     let mut cols = vec![Column::new("time", "time", VarType::Time)];
-    cols.extend(record.iter().map(|&k| Column::node(&c.nodes[k].name)));
+    cols.extend(
+        record[..written]
+            .iter()
+            .map(|&k| Column::node(&c.nodes[k].name)),
+    );
     let mut table = Table::start(
         out,
         format,
@@ -175,8 +193,10 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         }
         (y, "initial conditions")
     } else {
-        let op = sncircuit_solve::op::operating_point(c, a.tol.solver.backend())
-            .map_err(|e| dc_failure(c, e, "the initial operating point"))?;
+        // With the waveforms at t = 0, as SPICE's transient operating point.
+        let c0 = c.sources_at(0.0, tstep, tstop);
+        let op = sncircuit_solve::op::operating_point(&c0, a.tol.solver.backend())
+            .map_err(|e| dc_failure(&c0, e, "the initial operating point"))?;
         (op.potentials, "DC operating point")
     };
     let spec = TranSpec {
@@ -195,16 +215,22 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     let pb = crate::progress::bar(1000, "tran", quiet);
     let mut plot_rows: Option<(Vec<f64>, Vec<Vec<f64>>)> = plot_out
         .as_ref()
-        .map(|_| (Vec::new(), vec![Vec::new(); record.len()]));
+        .map(|_| (Vec::new(), vec![Vec::new(); written]));
     let mut write_error: Option<Failure> = None;
     let mut last_time = f64::NAN;
-    let mut vals = Vec::with_capacity(record.len() + 1);
+    let mut vals = Vec::with_capacity(written + 1);
+    // `.meas` reads every recorded sample (kept only when there are cards).
+    let mut meas_samples: (Vec<f64>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
     let result = {
         let _polling = Polling::start();
         let mut observe = |s: Sample<'_>| -> ControlFlow<()> {
             vals.clear();
             vals.push(s.time);
-            vals.extend_from_slice(s.row);
+            vals.extend_from_slice(&s.row[..written]);
+            if !c.measures.is_empty() {
+                meas_samples.0.push(s.time);
+                meas_samples.1.push(s.row.to_vec());
+            }
             if let Err(e) = table.row(&vals) {
                 write_error = Some(e);
                 return ControlFlow::Break(());
@@ -212,7 +238,7 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
             last_time = s.time;
             if let Some((t, tr)) = plot_rows.as_mut() {
                 t.push(s.time);
-                for (k, v) in s.row.iter().enumerate() {
+                for (k, v) in s.row[..written].iter().enumerate() {
                     tr[k].push(*v);
                 }
             }
@@ -239,7 +265,10 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
             let fig = Figure::Tran(TranFig {
                 title,
                 times,
-                names: record.iter().map(|&k| c.nodes[k].name.clone()).collect(),
+                names: record[..written]
+                    .iter()
+                    .map(|&k| c.nodes[k].name.clone())
+                    .collect(),
                 traces,
                 cluster_tol: c.options.cluster_tol,
                 ..TranFig::default()
@@ -290,6 +319,7 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         Stop::Diverged { time, .. } => Some(format!("diverged at t = {}", num(*time))),
         _ => None,
     };
+    let measured = measure(c, &record, &meas_samples.0, &meas_samples.1);
     let rows_written = table.points();
     table.finish(partial.as_deref())?;
     draw(plot_rows, partial.as_deref())?;
@@ -310,6 +340,10 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
             }
         }
     }
+    // Measurements, as ngspice prints them (after the summary).
+    for line in &measured {
+        eprintln!("{line}");
+    }
     if let Stop::Interrupted { time } = &r.stop {
         return Err(Failure::Interrupted(format!(
             "interrupted at t = {}; the {rows_written} rows computed so far were written, marked partial\n",
@@ -324,6 +358,40 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         )));
     }
     Ok(())
+}
+
+/// The nodes a measurement reads.
+fn measure_nodes(m: &sncircuit_model::measure::Measure) -> Vec<usize> {
+    use sncircuit_model::measure::{Kind, Probe};
+    let p = |p: &Probe| [p.pos, p.neg].into_iter().flatten().collect::<Vec<usize>>();
+    match &m.kind {
+        Kind::FindAt { probe, .. } | Kind::Stat { probe, .. } => p(probe),
+        Kind::When(c) => p(&c.probe),
+        Kind::TrigTarg { trig, targ } => [p(&trig.probe), p(&targ.probe)].concat(),
+    }
+}
+
+/// Evaluates the `.meas` cards on the recorded samples: one line each.
+fn measure(c: &Circuit, record: &[usize], times: &[f64], rows: &[Vec<f64>]) -> Vec<String> {
+    let col = |k: Option<usize>| -> Vec<f64> {
+        match k.and_then(|k| record.iter().position(|&x| x == k)) {
+            Some(j) => rows.iter().map(|row| row[j]).collect(),
+            None => vec![0.0; times.len()],
+        }
+    };
+    c.measures
+        .iter()
+        .map(|m| {
+            let signal = |p: &sncircuit_model::measure::Probe| -> Vec<f64> {
+                let (a, b) = (col(p.pos), col(p.neg));
+                a.iter().zip(&b).map(|(x, y)| x - y).collect()
+            };
+            match m.evaluate(times, &signal) {
+                Ok(v) => v.line(),
+                Err(why) => format!("{:<20}=  failed: {why}", m.name),
+            }
+        })
+        .collect()
 }
 
 #[allow(clippy::too_many_arguments)]

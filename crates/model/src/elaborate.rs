@@ -5,6 +5,7 @@
 use crate::circuit::*;
 use crate::expr::{self, follow_on, Compiler, Funcs, ProbeScope, Recognised};
 use crate::family::{self, linear::Linear, power::Power, pwl::Pwl, EdgeFn, ParamSpec};
+use crate::waveform::Waveform;
 use sncircuit_netlist::ast::*;
 use sncircuit_netlist::{suggest, Diagnostic, Parsed, SourceMap, Span};
 use std::collections::{HashMap, HashSet};
@@ -32,6 +33,8 @@ pub mod codes {
     pub const NO_NODES: &str = "E0227";
     pub const TOO_MANY_ERRORS: &str = "E0228";
     pub const TOO_MANY_WARNINGS: &str = "W0207";
+    pub const BAD_WAVEFORM: &str = "E0240";
+    pub const MEAS: &str = "E0241";
     pub const PSI0: &str = "W0201";
     pub const NO_EDGE: &str = "W0202";
     pub const UNKNOWN_OPTION: &str = "W0203";
@@ -73,6 +76,7 @@ pub fn elaborate(parsed: &Parsed) -> Elaborated {
     let ok = !e.diags.iter().any(|d| d.is_error());
     // A follow-on error only repeats an earlier one.
     e.diags.retain(|d| d.code != codes::FOLLOW_ON);
+    annotate_instances(&parsed.deck.instances, &parsed.sources, &mut e.diags);
     limit_diagnostics(&mut e.diags, parsed.diagnostics.len());
     Elaborated {
         circuit: ok.then_some(e.circuit),
@@ -284,6 +288,16 @@ impl<'a> Elab<'a> {
                     Ok(())
                 }
                 Item::Dc(dc) => self.dc(dc),
+                Item::Save(names) => names.iter().try_for_each(|n| {
+                    let k = self.meas_node(n)?;
+                    if let Some(k) = k {
+                        if !self.circuit.saves.contains(&k) {
+                            self.circuit.saves.push(k);
+                        }
+                    }
+                    Ok(())
+                }),
+                Item::Meas(m) => self.meas(m),
                 Item::Tran(t) => self.tran(t),
                 Item::Options(opts) => {
                     for o in opts {
@@ -478,6 +492,54 @@ impl<'a> Elab<'a> {
                 .help("list (tension, current) points with increasing tensions")
             })?;
             return Ok(ModelBase::Pwl(Arc::new(table)));
+        }
+        if matches!(m.family.text.as_str(), "r" | "res") {
+            // ngspice's resistor model: a default resistance; the
+            // temperature coefficients have no effect at TEMP = TNOM.
+            let mut r = None;
+            for p in &m.params {
+                match p.name.text.as_str() {
+                    "r" | "res" | "resistance" => {
+                        r = Some((
+                            self.constant(&p.value, "the model resistance")?,
+                            p.value.span,
+                        ))
+                    }
+                    "tc1" | "tc2" | "tce" | "tnom" => {
+                        self.constant(&p.value, &format!("`{}`", p.name.text))?;
+                    }
+                    _ => {
+                        return Err(unknown_param(
+                            &p.name,
+                            "resistor model",
+                            &[
+                                ParamSpec {
+                                    name: "r",
+                                    default: None,
+                                    doc: "",
+                                },
+                                ParamSpec {
+                                    name: "tc1",
+                                    default: None,
+                                    doc: "",
+                                },
+                                ParamSpec {
+                                    name: "tc2",
+                                    default: None,
+                                    doc: "",
+                                },
+                                ParamSpec {
+                                    name: "tnom",
+                                    default: None,
+                                    doc: "",
+                                },
+                            ],
+                            false,
+                        ))
+                    }
+                }
+            }
+            return Ok(ModelBase::Resistor { r });
         }
         let Some(def) = family::lookup(&m.family.text) else {
             let mut names: Vec<&str> = family::REGISTRY.iter().map(|f| f.name).collect();
@@ -697,15 +759,48 @@ impl<'a> Elab<'a> {
                         .at(el.span)
                         .help("remove it"))
                     }
-                    (Term::Node(_), Term::Node(_)) => {
-                        return Err(Diagnostic::error(
-                            codes::BAD_CAPACITOR,
-                            format!("capacitor `{}` is between two nodes; sncircuit capacitors go to ground", el.name.text),
-                        )
-                        .at(el.nodes[1].span)
-                        .label("expected 0 (ground) here")
-                        .note("every node is a grounded capacitor (1 F unless a C card says otherwise)")
-                        .help(format!("write C{} {} 0 value to set that node's capacitance", &el.name.text[1..], el.nodes[0].text)));
+                    (Term::Node(i), Term::Node(j)) => {
+                        if c < 0.0 {
+                            return Err(Diagnostic::error(
+                                codes::BAD_CAPACITOR,
+                                format!("capacitor `{}` has a negative capacitance", el.name.text),
+                            )
+                            .at(v.span)
+                            .label(format!("{c} F"))
+                            .help("capacitances must be ≥ 0"));
+                        }
+                        if let Some(p) = el.params.first() {
+                            return Err(Diagnostic::error(
+                                codes::BAD_CAPACITOR,
+                                format!(
+                                    "`{}=` on capacitor `{}` between two nodes is not supported",
+                                    p.name.text, el.name.text
+                                ),
+                            )
+                            .at(p.name.span)
+                            .help("set initial conditions on the nodes with .ic V(node)=value"));
+                        }
+                        if i == j {
+                            return Err(Diagnostic::error(
+                                codes::SHORTED,
+                                format!(
+                                    "capacitor `{}` has both ends on node `{}`",
+                                    el.name.text, el.nodes[0].text
+                                ),
+                            )
+                            .at(el.nodes[1].span)
+                            .help("connect it between two different nodes"));
+                        }
+                        // Between two nodes: outside the paper's model, but
+                        // the transient solves it (a capacitance matrix).
+                        self.circuit.floating_caps.push(FloatingCap {
+                            name: el.name.text.clone(),
+                            a: i,
+                            b: j,
+                            capacitance: c,
+                            span: el.span,
+                        });
+                        return Ok(());
                     }
                 };
                 if c < 0.0 {
@@ -757,8 +852,16 @@ impl<'a> Elab<'a> {
                 Ok(())
             }
             ElementKind::V | ElementKind::I => {
-                let v = el.value.as_ref().expect("parser guarantees a value");
-                let value = self.constant(v, "the source value")?;
+                let wave = match &el.wave {
+                    Some(w) => Some(self.waveform(w)?),
+                    None => None,
+                };
+                // SPICE: `op` and `.dc` use the DC value, or the waveform at t = 0.
+                let value = match (&el.value, &wave) {
+                    (Some(v), _) => self.constant(v, "the source value")?,
+                    (None, Some(w)) => w.initial(),
+                    (None, None) => unreachable!("parser guarantees a value or a waveform"),
+                };
                 if a == b {
                     let d = Diagnostic::error(
                         codes::SHORTED,
@@ -781,14 +884,90 @@ impl<'a> Elab<'a> {
                     value,
                     span: el.span,
                 };
-                if el.kind == ElementKind::V {
-                    self.circuit.vsources.push(s);
+                let (kind, list) = if el.kind == ElementKind::V {
+                    (SourceKind::Voltage, &mut self.circuit.vsources)
                 } else {
-                    self.circuit.isources.push(s);
+                    (SourceKind::Current, &mut self.circuit.isources)
+                };
+                list.push(s);
+                let index = list.len() - 1;
+                if let Some(wave) = wave {
+                    self.circuit.waves.push(SourceWave { kind, index, wave });
                 }
                 Ok(())
             }
         }
+    }
+
+    /// A source's waveform with its arguments evaluated and checked.
+    fn waveform(&self, w: &WaveSpec) -> Result<Waveform, Diagnostic> {
+        let mut a = Vec::with_capacity(w.args.len());
+        for e in &w.args {
+            a.push(self.constant(e, "a waveform value")?);
+        }
+        let get = |k: usize| a.get(k).copied();
+        let wave = match w.kind {
+            WaveKind::Pulse => Waveform::Pulse {
+                v1: a[0],
+                v2: a[1],
+                td: get(2).unwrap_or(0.0),
+                tr: get(3),
+                tf: get(4),
+                pw: get(5),
+                per: get(6),
+                np: get(7),
+            },
+            WaveKind::Sin => Waveform::Sin {
+                vo: a[0],
+                va: a[1],
+                freq: get(2),
+                td: get(3).unwrap_or(0.0),
+                theta: get(4).unwrap_or(0.0),
+                phase: get(5).unwrap_or(0.0),
+            },
+            WaveKind::Exp => Waveform::Exp {
+                v1: a[0],
+                v2: a[1],
+                td1: get(2).unwrap_or(0.0),
+                tau1: get(3),
+                td2: get(4),
+                tau2: get(5),
+            },
+            WaveKind::Pwl => {
+                let mut repeat = None;
+                let mut td = 0.0;
+                for p in &w.params {
+                    let v = self.constant(&p.value, &format!("`{}=`", p.name.text))?;
+                    if p.name.text == "r" {
+                        repeat = Some(v);
+                    } else {
+                        td = v;
+                    }
+                }
+                Waveform::Pwl {
+                    points: a.chunks(2).map(|c| (c[0], c[1])).collect(),
+                    repeat,
+                    td,
+                }
+            }
+        };
+        wave.check().map_err(|msg| {
+            Diagnostic::error(
+                codes::BAD_WAVEFORM,
+                format!("{}: {msg}", w.kind.keyword().to_ascii_uppercase()),
+            )
+            .at(w.span)
+            .label("out of range")
+            .help(match w.kind {
+                WaveKind::Pulse => "write PULSE(v1 v2 td tr tf pw per) with times ≥ 0",
+                WaveKind::Sin => "write SIN(vo va freq td theta phase) with freq, td ≥ 0",
+                WaveKind::Exp => "write EXP(v1 v2 td1 tau1 td2 tau2) with times ≥ 0",
+                WaveKind::Pwl => {
+                    "write PWL(t1 v1 t2 v2 …) with non-decreasing times; r= names one of them"
+                }
+            })
+        })?;
+        Ok(wave)
     }
 
     fn check_edge_terms(&self, el: &Element, a: Term, b: Term) -> Result<(), Diagnostic> {
@@ -855,7 +1034,47 @@ impl<'a> Elab<'a> {
         mult: f64,
         el: &Element,
     ) -> Result<EdgeFn, Diagnostic> {
+        if let (Some(v), false) = (&el.value, matches!(base, ModelBase::Resistor { .. })) {
+            return Err(Diagnostic::error(
+                codes::UNKNOWN_PARAMETER,
+                format!(
+                    "edge `{}` gives both a value and an edge-family model",
+                    el.name.text
+                ),
+            )
+            .at(v.span)
+            .label("a resistance value")
+            .help(
+                "an edge of a .model family takes its parameters from the model: remove the value",
+            ));
+        }
         match base {
+            ModelBase::Resistor { r } => {
+                if let Some(p) = inst.first() {
+                    return Err(unknown_param(&p.name, "resistor", &[], true));
+                }
+                let (r, span) = match (&el.value, r) {
+                    (Some(v), _) => (self.constant(v, "the resistance")?, v.span),
+                    (None, Some((r, s))) => (*r, *s),
+                    (None, None) => {
+                        return Err(Diagnostic::error(
+                            codes::MISSING_PARAMETER,
+                            format!("resistor `{}` has no resistance", el.name.text),
+                        )
+                        .at(el.span)
+                        .help("give a value (R1 a b 1k RMOD) or r= on the .model card"))
+                    }
+                };
+                if r == 0.0 {
+                    return Err(Diagnostic::error(
+                        codes::ZERO_RESISTANCE,
+                        format!("resistor `{}` has zero resistance", el.name.text),
+                    )
+                    .at(span)
+                    .help("use a 0 V voltage source to join two nodes"));
+                }
+                Ok(Arc::new(Linear::new(mult / r)))
+            }
             ModelBase::Pwl(t) => {
                 if let Some(p) = inst.first() {
                     return Err(unknown_param(
@@ -1035,6 +1254,89 @@ impl<'a> Elab<'a> {
             start,
             stop,
             step,
+        });
+        Ok(())
+    }
+
+    /// A node of `.save`/`.meas` (None: ground).
+    fn meas_node(&self, n: &Name) -> Result<Option<usize>, Diagnostic> {
+        if n.text == "0" || n.text == "gnd" {
+            return Ok(None);
+        }
+        if let Some(k) = self.circuit.node(&n.text) {
+            return Ok(Some(k));
+        }
+        if self.failed_nodes.contains(&n.text) {
+            return Err(follow_on(n.span));
+        }
+        let names: Vec<&str> = self.circuit.node_index.keys().map(String::as_str).collect();
+        let d = Diagnostic::error(codes::MEAS, format!("no node named `{}`", n.text))
+            .at(n.span)
+            .label("not a node of the circuit");
+        Err(match suggest(&n.text, &names) {
+            Some(s) => d.help(format!("did you mean `{s}`?")),
+            None => d.help("name a node that an element connects to"),
+        })
+    }
+
+    fn meas(&mut self, m: &MeasDef) -> Result<(), Diagnostic> {
+        use crate::measure::{Cond, Kind, Measure, Probe};
+        let probe = |e: &Self, p: &sncircuit_netlist::ast::Probe| -> Result<Probe, Diagnostic> {
+            Ok(Probe {
+                pos: e.meas_node(&p.pos)?,
+                neg: match &p.neg {
+                    Some(n) => e.meas_node(n)?,
+                    None => None,
+                },
+            })
+        };
+        let cond = |e: &Self, c: &MeasCond| -> Result<Cond, Diagnostic> {
+            Ok(Cond {
+                probe: probe(e, &c.probe)?,
+                val: e.constant(&c.val, "a .meas value")?,
+                crossing: c.crossing,
+                td: match &c.td {
+                    Some(t) => e.constant(t, "td")?,
+                    None => 0.0,
+                },
+            })
+        };
+        let opt = |e: &Self, x: &Option<SExpr>, what: &str| -> Result<Option<f64>, Diagnostic> {
+            x.as_ref().map(|x| e.constant(x, what)).transpose()
+        };
+        let kind = match &m.kind {
+            MeasKind::FindAt { probe: p, at } => Kind::FindAt {
+                probe: probe(self, p)?,
+                at: self.constant(at, "at")?,
+            },
+            MeasKind::When(c) => Kind::When(cond(self, c)?),
+            MeasKind::Stat {
+                stat,
+                probe: p,
+                from,
+                to,
+            } => Kind::Stat {
+                stat: *stat,
+                probe: probe(self, p)?,
+                from: opt(self, from, "from")?,
+                to: opt(self, to, "to")?,
+            },
+            MeasKind::TrigTarg { trig, targ } => Kind::TrigTarg {
+                trig: cond(self, trig)?,
+                targ: cond(self, targ)?,
+            },
+        };
+        if self.circuit.measures.iter().any(|x| x.name == m.name.text) {
+            return Err(Diagnostic::error(
+                codes::DUPLICATE,
+                format!("measurement `{}` is defined twice", m.name.text),
+            )
+            .at(m.name.span)
+            .help("rename one of them"));
+        }
+        self.circuit.measures.push(Measure {
+            name: m.name.text.clone(),
+            kind,
         });
         Ok(())
     }
@@ -1280,7 +1582,69 @@ impl<'a> Elab<'a> {
                     .help("add edges, e.g. R1 a b 1k, after the title line"),
             );
         }
+        // A large deck repeats a warning at hundreds of nodes: show the
+        // first few of each kind, then one summary.
+        const SHOW: usize = 10;
+        let total = warns.iter().filter(|d| d.code == codes::NO_EDGE).count();
+        if total > SHOW {
+            let mut seen = 0;
+            warns.retain(|d| {
+                if d.code != codes::NO_EDGE {
+                    return true;
+                }
+                seen += 1;
+                seen <= SHOW
+            });
+            warns.push(Diagnostic::warning(
+                codes::NO_EDGE,
+                format!("… and {} more nodes have no edge", total - SHOW),
+            ));
+        }
         self.diags.extend(warns);
+    }
+}
+
+/// A diagnostic that points into a `.subckt` definition also says which
+/// instance it concerns: the instances whose path its message names (the
+/// flattened names `r.x1.r1`, `x1.n`, `x1.w`), else every instance of that
+/// definition (at most three).
+fn annotate_instances(instances: &[InstanceOrigin], sources: &SourceMap, diags: &mut [Diagnostic]) {
+    if instances.is_empty() {
+        return;
+    }
+    for d in diags.iter_mut() {
+        let Some(sp) = d.span else { continue };
+        let hits: Vec<&InstanceOrigin> = instances
+            .iter()
+            .filter(|o| o.body.file == sp.file && o.body.start <= sp.start && sp.end <= o.body.end)
+            .collect();
+        if hits.is_empty() {
+            continue;
+        }
+        let named: Vec<&InstanceOrigin> = hits
+            .iter()
+            .copied()
+            .filter(|o| {
+                d.message.contains(&format!(".{}.", o.path))
+                    || d.message.contains(&format!("`{}.", o.path))
+            })
+            .collect();
+        let list = if named.is_empty() { hits } else { named };
+        for o in list.iter().take(3) {
+            d.notes.push(format!(
+                "in instance `{}` of subcircuit `{}`, at {}",
+                o.path,
+                o.subckt,
+                sources.location(o.instance)
+            ));
+        }
+        if list.len() > 3 {
+            d.notes.push(format!(
+                "… and {} more instances of `{}`",
+                list.len() - 3,
+                list[0].subckt
+            ));
+        }
     }
 }
 
@@ -1288,6 +1652,11 @@ impl<'a> Elab<'a> {
 #[derive(Debug, Clone)]
 enum ModelBase {
     Pwl(Arc<Pwl>),
+    /// `.model NAME R(r=…)`: a linear resistor, its value on the card or
+    /// the model's `r`.
+    Resistor {
+        r: Option<(f64, Span)>,
+    },
     Family {
         def: &'static family::FamilyDef,
         values: Vec<Option<(f64, Span)>>,

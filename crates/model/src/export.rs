@@ -76,6 +76,11 @@ pub fn to_ngspice(c: &Circuit, opts: &ExportOptions) -> String {
         let name = spice_name('c', &format!("c_{}", n.name), &mut used);
         let _ = writeln!(out, "{name} {} 0 {}", n.name, num(n.capacitance));
     }
+    for k in &c.floating_caps {
+        let name = spice_name('c', &k.name, &mut used);
+        let (a, b) = (&c.nodes[k.a].name, &c.nodes[k.b].name);
+        let _ = writeln!(out, "{name} {a} {b} {}", num(k.capacitance));
+    }
     for e in &c.edges {
         let (a, b) = (c.term_name(e.a), c.term_name(e.b));
         let f = &e.func;
@@ -102,24 +107,33 @@ pub fn to_ngspice(c: &Circuit, opts: &ExportOptions) -> String {
         let name = spice_name('b', &e.name, &mut used);
         let _ = writeln!(out, "{name} {a} {b} I={{{expr}}}");
     }
-    for s in &c.vsources {
+    // A time-dependent source keeps its waveform after the DC value.
+    let wave = |kind: crate::SourceKind, k: usize| {
+        c.waves
+            .iter()
+            .find(|w| w.kind == kind && w.index == k)
+            .map_or(String::new(), |w| format!(" {}", w.wave.spice()))
+    };
+    for (k, s) in c.vsources.iter().enumerate() {
         let name = spice_name('v', &s.name, &mut used);
         let _ = writeln!(
             out,
-            "{name} {} {} DC {}",
+            "{name} {} {} DC {}{}",
             c.term_name(s.pos),
             c.term_name(s.neg),
-            num(s.value)
+            num(s.value),
+            wave(crate::SourceKind::Voltage, k)
         );
     }
-    for s in &c.isources {
+    for (k, s) in c.isources.iter().enumerate() {
         let name = spice_name('i', &s.name, &mut used);
         let _ = writeln!(
             out,
-            "{name} {} {} DC {}",
+            "{name} {} {} DC {}{}",
             c.term_name(s.pos),
             c.term_name(s.neg),
-            num(s.value)
+            num(s.value),
+            wave(crate::SourceKind::Current, k)
         );
     }
     let ics: Vec<String> = c

@@ -93,6 +93,41 @@ pub struct Element {
     /// For `R`: a model name instead of a value.
     pub model: Option<Name>,
     pub params: Vec<Param>,
+    /// For `V` and `I`: a PULSE, SIN, EXP or PWL waveform (`value` is then
+    /// the DC value, if the card gives one).
+    pub wave: Option<WaveSpec>,
+    pub span: Span,
+}
+
+/// A source waveform's keyword.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaveKind {
+    Pulse,
+    Sin,
+    Exp,
+    Pwl,
+}
+
+impl WaveKind {
+    pub fn keyword(self) -> &'static str {
+        match self {
+            WaveKind::Pulse => "pulse",
+            WaveKind::Sin => "sin",
+            WaveKind::Exp => "exp",
+            WaveKind::Pwl => "pwl",
+        }
+    }
+}
+
+/// `PULSE(…)`, `SIN(…)`, `EXP(…)` or `PWL(…) [r=…] [td=…]` on a source.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WaveSpec {
+    pub kind: WaveKind,
+    /// The positional arguments, in order.
+    pub args: Vec<Expr>,
+    /// `r=` and `td=` (PWL only).
+    pub params: Vec<Param>,
+    /// The keyword and its arguments.
     pub span: Span,
 }
 
@@ -165,6 +200,114 @@ pub enum Item {
     Dc(DcDef),
     Tran(TranDef),
     Options(Vec<OptionDef>),
+    /// `.save` / `.print` / `.probe`: the node voltages named (`v(x)`).
+    Save(Vec<Name>),
+    /// `.meas tran …`.
+    Meas(Box<MeasDef>),
+    /// `.subckt` … `.ends` (removed by flattening before elaboration).
+    Subckt(SubcktDef),
+    /// `X` instance of a subcircuit (removed by flattening).
+    Instance(Instance),
+}
+
+/// A node voltage `V(a)` or `V(a,b)` in a `.meas` card.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Probe {
+    pub pos: Name,
+    pub neg: Option<Name>,
+}
+
+/// Which crossing of a `.meas` condition: `rise=n`, `fall=n`, `cross=n`
+/// (n ≥ 1, or `last`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Crossing {
+    Rise(Option<u32>),
+    Fall(Option<u32>),
+    Cross(Option<u32>),
+}
+
+/// `V(x)=value` or `V(x) val=value` with its crossing and delay.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasCond {
+    pub probe: Probe,
+    pub val: Expr,
+    pub crossing: Crossing,
+    pub td: Option<Expr>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeasStat {
+    Avg,
+    Min,
+    Max,
+    Pp,
+    Rms,
+    Integ,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum MeasKind {
+    /// `find V(x) at=t`.
+    FindAt { probe: Probe, at: Expr },
+    /// `when V(x)=v …`: the time of the crossing.
+    When(MeasCond),
+    /// `avg|min|max|pp|rms|integ V(x) [from=t1] [to=t2]`.
+    Stat {
+        stat: MeasStat,
+        probe: Probe,
+        from: Option<Expr>,
+        to: Option<Expr>,
+    },
+    /// `trig V(x) val=… rise=… targ V(y) val=… fall=…`: targ − trig.
+    TrigTarg {
+        trig: Box<MeasCond>,
+        targ: Box<MeasCond>,
+    },
+}
+
+/// `.meas tran NAME …`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasDef {
+    pub name: Name,
+    pub kind: MeasKind,
+    pub span: Span,
+}
+
+/// `.subckt NAME port… [params:] [p=default …]` … `.ends`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SubcktDef {
+    pub name: Name,
+    pub ports: Vec<Name>,
+    pub params: Vec<Param>,
+    /// The cards between `.subckt` and `.ends` (nested definitions included).
+    pub items: Vec<Item>,
+    /// The `.subckt` card.
+    pub span: Span,
+    /// From the `.subckt` card to the `.ends` card.
+    pub body: Span,
+}
+
+/// `Xname node… SUBCKT [params:] [p=value …]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Instance {
+    pub name: Name,
+    pub nodes: Vec<Name>,
+    pub subckt: Name,
+    pub params: Vec<Param>,
+    pub span: Span,
+}
+
+/// Where a flattened subcircuit instance came from: its card and its
+/// definition, for diagnostics about the elements it produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InstanceOrigin {
+    /// The instance path (`x1`, `x1.x2`).
+    pub path: String,
+    pub subckt: String,
+    pub instance: Span,
+    pub definition: Span,
+    /// The definition from `.subckt` to `.ends`.
+    pub body: Span,
 }
 
 /// A parsed deck: the title and the items of the top file and all included
@@ -177,6 +320,8 @@ pub struct Deck {
     /// What cards with syntax errors tried to define, so that elaboration
     /// does not report every later use of them as unknown.
     pub broken: Broken,
+    /// The subcircuit instances flattened into `items`.
+    pub instances: Vec<InstanceOrigin>,
 }
 
 /// Names defined by cards that failed to parse (lower case).

@@ -26,8 +26,10 @@ pub mod codes {
     pub const BAD_PARAM: &str = "E0109";
     pub const EXTRA_TOKENS: &str = "E0110";
     pub const UNSUPPORTED_DIRECTIVE: &str = "E0111";
+    pub const SUBCKT: &str = "E0141";
     pub const TOO_MANY_ERRORS: &str = "E0199";
     pub const IGNORED: &str = "W0101";
+    pub const TITLE_LIKE_CARD: &str = "W0141";
 }
 
 /// The maximum `.include` nesting depth.
@@ -68,6 +70,7 @@ pub fn parse_file(path: &Path) -> Parsed {
                     title_span: Span::new(fid, 0, 0),
                     items: vec![],
                     broken: Broken::default(),
+                    instances: Vec::new(),
                 },
                 sources,
                 diagnostics: vec![Diagnostic::error(
@@ -111,15 +114,42 @@ fn parse_source(
         errors: 0,
         title_override: None,
         broken: Broken::default(),
+        open: Vec::new(),
     };
     let fid = p.sources.add(name, canon.clone(), text);
     let text = p.sources.file(fid).text.clone();
     let (title, cards) = lex::cards(fid, &text, true);
     let (title, title_span) = title.unwrap_or_else(|| (String::new(), Span::new(fid, 0, 0)));
+    if looks_like_card(&title) {
+        p.error(
+            Diagnostic::warning(
+                codes::TITLE_LIKE_CARD,
+                "the first line looks like a card, but it is the title",
+            )
+            .at(title_span)
+            .label("read as the title, not as a card")
+            .note("SPICE always reads the first line of a deck as its title")
+            .help("put a title line before it"),
+        );
+    }
     if let Some(c) = canon {
         p.stack.push(c);
     }
     p.run(cards, base.as_deref(), 0);
+    while let Some(def) = p.open.pop() {
+        p.error(
+            Diagnostic::error(
+                codes::SUBCKT,
+                format!("`.subckt {}` has no `.ends`", def.name.text),
+            )
+            .at(def.span)
+            .label("opened here")
+            .help("close the definition with .ends"),
+        );
+    }
+    let mut items = std::mem::take(&mut p.items);
+    let instances = crate::subckt::flatten(&mut items, &p.sources, &mut p.diags);
+    p.items = items;
     let mut title = title;
     // `.title` overrides the first line.
     if let Some(t) = p.title_override.take() {
@@ -131,6 +161,7 @@ fn parse_source(
             title_span,
             items: p.items,
             broken: p.broken,
+            instances,
         },
         sources: p.sources,
         diagnostics: p.diags,
@@ -147,6 +178,8 @@ struct Parser {
     /// Set by `.title`.
     title_override: Option<String>,
     broken: Broken,
+    /// `.subckt` definitions being read (innermost last).
+    open: Vec<SubcktDef>,
 }
 
 struct CardCtx<'c> {
@@ -261,8 +294,27 @@ impl<'c> CardCtx<'c> {
         }
     }
 
+    /// A value that may also be a bare parameter name or expression word
+    /// (`r=rr`, as ngspice's subcircuit parameters allow).
+    fn value_or_name(&self, t: &Tok, what: &str) -> Result<SExpr, Diagnostic> {
+        if let TokKind::Word(w) = &t.kind {
+            if lex::number_prefix(w).is_none()
+                && w.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_')
+            {
+                return expr::parse(w, t.lo)
+                    .map(|e| self.sexpr(&e))
+                    .map_err(|e| self.expr_err(e));
+            }
+        }
+        self.value(t, what)
+    }
+
     /// `key=value` pairs from `toks`; parentheses and commas are separators.
     fn params(&self, toks: &[Tok], what: &str) -> Result<Vec<Param>, Diagnostic> {
+        self.params_with(toks, what, false)
+    }
+
+    fn params_with(&self, toks: &[Tok], what: &str, names: bool) -> Result<Vec<Param>, Diagnostic> {
         let mut out = Vec::new();
         let mut i = 0;
         while i < toks.len() {
@@ -300,7 +352,12 @@ impl<'c> CardCtx<'c> {
                 .at(self.span(t.lo, toks[i + 1].hi))
                 .help("write a value after `=`"));
             };
-            let value = self.value(vt, &format!("a value for `{}`", name.text))?;
+            let what = format!("a value for `{}`", name.text);
+            let value = if names {
+                self.value_or_name(vt, &what)?
+            } else {
+                self.value(vt, &what)?
+            };
             out.push(Param { name, value });
             i += 3;
         }
@@ -374,9 +431,11 @@ impl Parser {
                         self.ended = depth == 0;
                         return;
                     }
-                    "include" | "inc" => self.include(&cx, after, base, depth),
+                    "include" | "inc" => self.include(&cx, after, base, depth, None),
+                    "lib" => self.lib(&cx, after, base, depth),
+                    "endl" => {}
                     _ => match self.directive(&cx, dir, after) {
-                        Ok(Some(item)) => self.items.push(item),
+                        Ok(Some(item)) => self.push_item(item),
                         Ok(None) => {}
                         Err(d) => {
                             if d.is_error() {
@@ -388,8 +447,18 @@ impl Parser {
                 }
                 continue;
             }
+            if lower.starts_with('x') {
+                match parse_instance(&cx) {
+                    Ok(x) => self.push_item(Item::Instance(x)),
+                    Err(d) => {
+                        self.record_broken_element(&lower);
+                        self.error(d)
+                    }
+                }
+                continue;
+            }
             match self.element(&cx) {
-                Ok(e) => self.items.push(Item::Element(e)),
+                Ok(e) => self.push_item(Item::Element(e)),
                 Err(d) => {
                     self.record_broken_element(&lower);
                     self.error(d)
@@ -462,12 +531,250 @@ impl Parser {
         }
     }
 
-    fn include(&mut self, cx: &CardCtx, after: usize, base: Option<&Path>, depth: usize) {
+    /// `.save v(a) v(b)…`, `.print tran v(a)…`: the node voltages become
+    /// the default output columns. Currents (`i(…)`), `all` and other
+    /// output variables are ignored with a warning.
+    fn save(&mut self, cx: &CardCtx, dir: &str, after: usize) -> Result<Option<Item>, Diagnostic> {
+        let toks = lex::tokens(&cx.card.text, after).map_err(|e| cx.lex_err(e))?;
+        let mut names = Vec::new();
+        let mut skipped: Vec<String> = Vec::new();
+        let mut i = 0;
+        while i < toks.len() {
+            let t = &toks[i];
+            let w = t.word().map(str::to_ascii_lowercase);
+            if (dir == "print" || dir == "probe")
+                && i == 0
+                && matches!(w.as_deref(), Some("tran" | "dc" | "op" | "ac"))
+            {
+                i += 1;
+                continue;
+            }
+            if w.as_deref() == Some("v")
+                && toks.get(i + 1).map(|t| &t.kind) == Some(&TokKind::LParen)
+            {
+                if let (Some(n), Some(close)) = (toks.get(i + 2), toks.get(i + 3)) {
+                    if close.kind == TokKind::RParen && n.word().is_some() {
+                        names.push(cx.name(n).unwrap());
+                        i += 4;
+                        continue;
+                    }
+                }
+            }
+            // Anything else: skip one output variable (a word and its parentheses).
+            let start = t.lo;
+            let mut end = t.hi;
+            i += 1;
+            if toks.get(i).map(|t| &t.kind) == Some(&TokKind::LParen) {
+                while i < toks.len() {
+                    end = toks[i].hi;
+                    i += 1;
+                    if toks[i - 1].kind == TokKind::RParen {
+                        break;
+                    }
+                }
+            }
+            skipped.push(cx.card.text[start..end].to_string());
+        }
+        if !skipped.is_empty() {
+            self.error(
+                Diagnostic::warning(
+                    codes::IGNORED,
+                    format!("`.{dir}`: {} ignored", skipped.join(" ")),
+                )
+                .at(cx.card.full_span())
+                .note("sncircuit's output columns are node voltages v(node); branch currents and `all` are not written"),
+            );
+        }
+        Ok((!names.is_empty()).then_some(Item::Save(names)))
+    }
+
+    /// `.meas tran NAME find V(x) at=T | when V(x)=V [rise|fall|cross=N]
+    /// [td=T] | avg|min|max|pp|rms|integ V(x) [from=T] [to=T] | trig COND
+    /// targ COND`.
+    fn meas(&mut self, cx: &CardCtx, after: usize) -> Result<Option<Item>, Diagnostic> {
+        let toks = lex::tokens(&cx.card.text, after).map_err(|e| cx.lex_err(e))?;
+        let help = "write .meas tran NAME find V(x) at=1m, … when V(x)=0.5 rise=1, … max V(x) from=0 to=1m, … trig V(a) val=0.5 rise=1 targ V(b) val=0.5 rise=1";
+        let mut i = 0;
+        let Some(a) = toks.first().and_then(|t| t.word()) else {
+            return Err(Diagnostic::error(
+                codes::MISSING_FIELD,
+                "`.meas` needs an analysis and a name",
+            )
+            .at(cx.card.full_span())
+            .help(help));
+        };
+        if !a.eq_ignore_ascii_case("tran") {
+            self.error(
+                Diagnostic::warning(
+                    codes::IGNORED,
+                    format!("`.meas {a}` ignored: sncircuit measures transients only"),
+                )
+                .at(cx.tspan(&toks[0])),
+            );
+            return Ok(None);
+        }
+        i += 1;
+        let Some(name) = toks.get(i).and_then(|t| cx.name(t)) else {
+            return Err(
+                Diagnostic::error(codes::MISSING_FIELD, "`.meas tran` needs a name")
+                    .at(cx.card.full_span())
+                    .help(help),
+            );
+        };
+        i += 1;
+        let Some(kt) = toks.get(i) else {
+            return Err(Diagnostic::error(
+                codes::MISSING_FIELD,
+                format!("`.meas tran {}` measures nothing", name.text),
+            )
+            .at(name.span)
+            .help(help));
+        };
+        let kw = kt.word().map(str::to_ascii_lowercase).unwrap_or_default();
+        i += 1;
+        let kind = match kw.as_str() {
+            "find" => {
+                let probe = meas_probe(cx, &toks, &mut i)?;
+                let kv = meas_keys(cx, &toks, &mut i)?;
+                let Some(at) = kv.iter().find(|(k, _)| k == "at").map(|(_, v)| v.clone()) else {
+                    return Err(Diagnostic::error(codes::MISSING_FIELD, "`find` needs at=TIME")
+                        .at(cx.card.full_span())
+                        .help("write .meas tran v1ms find V(out) at=1m (find … when … is not supported)"));
+                };
+                MeasKind::FindAt { probe, at }
+            }
+            "when" => MeasKind::When(meas_cond(cx, &toks, &mut i)?),
+            "avg" | "min" | "max" | "pp" | "rms" | "integ" | "integral" => {
+                let stat = match kw.as_str() {
+                    "avg" => MeasStat::Avg,
+                    "min" => MeasStat::Min,
+                    "max" => MeasStat::Max,
+                    "pp" => MeasStat::Pp,
+                    "rms" => MeasStat::Rms,
+                    _ => MeasStat::Integ,
+                };
+                let probe = meas_probe(cx, &toks, &mut i)?;
+                let kv = meas_keys(cx, &toks, &mut i)?;
+                let get = |k: &str| kv.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+                MeasKind::Stat {
+                    stat,
+                    probe,
+                    from: get("from"),
+                    to: get("to"),
+                }
+            }
+            "trig" => {
+                let trig = meas_cond(cx, &toks, &mut i)?;
+                if !toks
+                    .get(i)
+                    .and_then(|t| t.word())
+                    .is_some_and(|w| w.eq_ignore_ascii_case("targ"))
+                {
+                    return Err(Diagnostic::error(
+                        codes::MISSING_FIELD,
+                        "`trig` needs a `targ` condition",
+                    )
+                    .at(cx.card.full_span())
+                    .help(help));
+                }
+                i += 1;
+                let targ = meas_cond(cx, &toks, &mut i)?;
+                MeasKind::TrigTarg {
+                    trig: Box::new(trig),
+                    targ: Box::new(targ),
+                }
+            }
+            _ => return Err(Diagnostic::error(
+                codes::BAD_VALUE,
+                format!("`.meas` form `{kw}` is not supported"),
+            )
+            .at(cx.tspan(kt))
+            .help(
+                "sncircuit measures: find … at=, when, avg, min, max, pp, rms, integ, trig … targ",
+            )),
+        };
+        if let Some(t) = toks.get(i) {
+            return Err(
+                Diagnostic::error(codes::EXTRA_TOKENS, "unexpected text in `.meas`")
+                    .at(cx.span(t.lo, toks.last().unwrap().hi))
+                    .help(help),
+            );
+        }
+        Ok(Some(Item::Meas(Box::new(MeasDef {
+            name,
+            kind,
+            span: cx.card.full_span(),
+        }))))
+    }
+
+    /// Adds an item to the innermost open `.subckt`, or to the deck.
+    fn push_item(&mut self, item: Item) {
+        match self.open.last_mut() {
+            Some(def) => def.items.push(item),
+            None => self.items.push(item),
+        }
+    }
+
+    /// `.lib FILE SECTION` reads only that section of FILE; `.lib SECTION`
+    /// (one word) opens a section inside a library file, whose cards are
+    /// read when they are reached (a deck read from the top reads every
+    /// section, as `.include` would); `.endl` closes it.
+    fn lib(&mut self, cx: &CardCtx, after: usize, base: Option<&Path>, depth: usize) {
         let toks = match lex::tokens(&cx.card.text, after) {
             Ok(t) => t,
             Err(e) => return self.error(cx.lex_err(e)),
         };
-        let (path_text, span) = match toks.as_slice() {
+        match toks.as_slice() {
+            [_] => {} // a section header met while reading a file whole
+            [file, section] => {
+                let Some(sec) = section.word() else {
+                    return self.error(
+                        Diagnostic::error(codes::BAD_VALUE, "expected a library section name")
+                            .at(cx.tspan(section))
+                            .help("write .lib \"models.lib\" tt"),
+                    );
+                };
+                let sec = sec.to_ascii_lowercase();
+                self.include_tokens(
+                    cx,
+                    std::slice::from_ref(file),
+                    base,
+                    depth,
+                    Some((sec, cx.tspan(section))),
+                )
+            }
+            _ => self.error(
+                Diagnostic::error(codes::MISSING_FIELD, "`.lib` needs a file and a section")
+                    .at(cx.card.full_span())
+                    .help("write .lib \"models.lib\" tt"),
+            ),
+        }
+    }
+
+    fn include(
+        &mut self,
+        cx: &CardCtx,
+        after: usize,
+        base: Option<&Path>,
+        depth: usize,
+        section: Option<(String, Span)>,
+    ) {
+        let toks = match lex::tokens(&cx.card.text, after) {
+            Ok(t) => t,
+            Err(e) => return self.error(cx.lex_err(e)),
+        };
+        self.include_tokens(cx, &toks, base, depth, section)
+    }
+
+    fn include_tokens(
+        &mut self,
+        cx: &CardCtx,
+        toks: &[Tok],
+        base: Option<&Path>,
+        depth: usize,
+        section: Option<(String, Span)>,
+    ) {
+        let (path_text, span) = match toks {
             [t] => match &t.kind {
                 TokKind::Word(w) => (w.clone(), cx.tspan(t)),
                 TokKind::Str(s) => (s.clone(), cx.tspan(t)),
@@ -527,10 +834,16 @@ impl Parser {
                 )
             }
         };
-        if let Some(pos) = self.stack.iter().position(|p| *p == canon) {
+        // A library section is its own unit: a section may read another
+        // section of the same file (common in PDK libraries).
+        let key = match &section {
+            Some((sec, _)) => PathBuf::from(format!("{}#{sec}", canon.display())),
+            None => canon.clone(),
+        };
+        if let Some(pos) = self.stack.iter().position(|p| *p == key) {
             let chain: Vec<String> = self.stack[pos..]
                 .iter()
-                .chain(std::iter::once(&canon))
+                .chain(std::iter::once(&key))
                 .map(|p| p.display().to_string())
                 .collect();
             return self.error(
@@ -563,8 +876,30 @@ impl Parser {
             .sources
             .add(full.display().to_string(), Some(canon.clone()), text);
         let text = self.sources.file(fid).text.clone();
-        let (_, cards) = lex::cards(fid, &text, false);
-        self.stack.push(canon.clone());
+        let (_, mut cards) = lex::cards(fid, &text, false);
+        if let Some((sec, sec_span)) = section {
+            match lib_section(&cards, &sec) {
+                Some(r) => cards = cards.drain(r).collect(),
+                None => {
+                    let names = lib_sections(&cards);
+                    let known: Vec<&str> = names.iter().map(String::as_str).collect();
+                    let d = Diagnostic::error(
+                        codes::INCLUDE_MISSING,
+                        format!("library `{}` has no section `{sec}`", full.display()),
+                    )
+                    .at(sec_span)
+                    .label("no `.lib` section of this name");
+                    return self.error(match suggest(&sec, &known) {
+                        Some(s) => d.help(format!("did you mean `{s}`?")),
+                        None if known.is_empty() => {
+                            d.help("the file defines no `.lib NAME` … `.endl` section")
+                        }
+                        None => d.help(format!("its sections: {}", known.join(", "))),
+                    });
+                }
+            }
+        }
+        self.stack.push(key);
         let inc_base = canon.parent().map(Path::to_path_buf);
         self.run(cards, inc_base.as_deref(), depth + 1);
         self.stack.pop();
@@ -687,8 +1022,10 @@ impl Parser {
                 }
                 Ok(Some(Item::Options(out)))
             }
-            "save" | "print" | "plot" | "probe" | "meas" | "measure" | "temp" | "width" | "four" | "global"
-            | "csparam" | "nodeset" | "endl" => {
+            "save" | "print" | "probe" => self.save(cx, dir, after),
+            "meas" | "measure" => self.meas(cx, after),
+            "plot" | "temp" | "width" | "four" | "global"
+            | "csparam" | "nodeset" => {
                 self.error(
                     Diagnostic::warning(codes::IGNORED, format!("`.{dir}` is ignored by sncircuit"))
                         .at(dspan)
@@ -703,14 +1040,43 @@ impl Parser {
             "endc" => Err(Diagnostic::error(codes::UNKNOWN_DIRECTIVE, "`.endc` without `.control`")
                 .at(dspan)
                 .help("remove it")),
-            "subckt" | "ends" | "lib" | "if" | "else" | "elseif" | "endif" | "connect" => {
+            "subckt" => {
+                let def = parse_subckt(cx, after)?;
+                self.open.push(def);
+                Ok(None)
+            }
+            "ends" => {
+                let toks = lex::tokens(&card.text, after).map_err(|e| cx.lex_err(e))?;
+                let Some(mut def) = self.open.pop() else {
+                    return Err(Diagnostic::error(codes::SUBCKT, "`.ends` without `.subckt`")
+                        .at(dspan)
+                        .help("remove it, or open the definition with .subckt NAME nodes…"));
+                };
+                def.body = def.body.to(card.full_span());
+                if let Some(n) = toks.first().and_then(|t| t.word()) {
+                    if !n.eq_ignore_ascii_case(&def.name.text) {
+                        let name = def.name.text.clone();
+                        self.push_item(Item::Subckt(def));
+                        return Err(Diagnostic::error(
+                            codes::SUBCKT,
+                            format!("`.ends {n}` closes `.subckt {name}`"),
+                        )
+                        .at(cx.tspan(&toks[0]))
+                        .label(format!("expected `{name}`"))
+                        .help("the name after .ends must be that of the innermost open .subckt"));
+                    }
+                }
+                self.push_item(Item::Subckt(def));
+                Ok(None)
+            }
+            "if" | "else" | "elseif" | "endif" | "connect" => {
                 Err(Diagnostic::error(codes::UNSUPPORTED_DIRECTIVE, format!("`.{dir}` is not supported by sncircuit"))
                     .at(dspan)
                     .label("not supported")
                     .help("flatten the deck: sncircuit netlists are flat lists of edges, capacitors and sources"))
             }
             "ac" | "noise" | "tf" | "sens" | "pz" | "disto" | "pss" | "sp" => {
-                Err(Diagnostic::error(codes::UNSUPPORTED_DIRECTIVE, format!("analysis `.{dir}` is not supported"))
+                Err(Diagnostic::error(codes::UNSUPPORTED_DIRECTIVE, format!("analysis `.{dir}` is outside sncircuit's networks: it runs .op, .dc and .tran of resistive edges with node capacitors"))
                     .at(dspan)
                     .label("not supported")
                     .help("sncircuit runs .op, .dc and .tran"))
@@ -723,6 +1089,300 @@ impl Parser {
                     |s| format!("did you mean `.{s}`?"),
                 ))),
         }
+    }
+
+    /// The value part of a V or I card: `[DC] v` or `DC=v`, at most one
+    /// waveform `PULSE(…)`, `SIN(…)`, `EXP(…)`, `PWL(…) [r=…] [td=…]`
+    /// (parentheses optional, commas optional), and an `AC mag [phase]`
+    /// part that is ignored with a warning. Any order, as ngspice.
+    fn source_spec(
+        &mut self,
+        cx: &CardCtx,
+        el: &mut Element,
+        rest: &[Tok],
+        letter: &str,
+    ) -> Result<(), Diagnostic> {
+        let card = cx.card;
+        let name = el.name.text.clone();
+        let kw = |t: &Tok| t.word().map(str::to_ascii_lowercase);
+        let is_val = |t: &Tok| match &t.kind {
+            TokKind::Word(w) => lex::number_prefix(w).is_some(),
+            TokKind::Expr { .. } => true,
+            _ => false,
+        };
+        let mut i = 0;
+        while i < rest.len() {
+            let t = &rest[i];
+            let k = kw(t);
+            match k.as_deref() {
+                Some("dc") => {
+                    let mut j = i + 1;
+                    if rest.get(j).map(|t| &t.kind) == Some(&TokKind::Eq) {
+                        j += 1;
+                    }
+                    let Some(v) = rest.get(j) else {
+                        return Err(Diagnostic::error(
+                            codes::MISSING_FIELD,
+                            format!("`DC` on {letter} `{name}` has no value"),
+                        )
+                        .at(cx.tspan(t))
+                        .help("write V1 a 0 DC 5"));
+                    };
+                    if el.value.is_some() {
+                        return Err(Diagnostic::error(
+                            codes::EXTRA_TOKENS,
+                            format!("{letter} `{name}` has two DC values"),
+                        )
+                        .at(cx.span(t.lo, v.hi))
+                        .label("second DC value")
+                        .help("give the DC value once: V1 a 0 DC 5"));
+                    }
+                    el.value = Some(cx.value(v, "a source value")?);
+                    i = j + 1;
+                }
+                Some("ac") => {
+                    let mut j = i + 1;
+                    if rest.get(j).map(|t| &t.kind) == Some(&TokKind::Eq) {
+                        j += 1;
+                    }
+                    let mut n = 0;
+                    while n < 2 {
+                        match rest.get(j) {
+                            Some(t) if t.kind == TokKind::Comma => j += 1,
+                            Some(t) if is_val(t) => {
+                                j += 1;
+                                n += 1;
+                            }
+                            _ => break,
+                        }
+                    }
+                    self.error(
+                        Diagnostic::warning(
+                            codes::IGNORED,
+                            format!("the AC part of `{name}` is ignored"),
+                        )
+                        .at(cx.span(t.lo, rest[j.max(i + 1) - 1].hi))
+                        .note("sncircuit runs .op, .dc and .tran; AC analyses are outside its networks"),
+                    );
+                    i = j;
+                }
+                Some(w @ ("pulse" | "sin" | "exp" | "pwl")) => {
+                    let kind = match w {
+                        "pulse" => WaveKind::Pulse,
+                        "sin" => WaveKind::Sin,
+                        "exp" => WaveKind::Exp,
+                        _ => WaveKind::Pwl,
+                    };
+                    if let Some(prev) = &el.wave {
+                        return Err(Diagnostic::error(
+                            codes::EXTRA_TOKENS,
+                            format!("{letter} `{name}` has two waveforms"),
+                        )
+                        .at(cx.tspan(t))
+                        .label(format!(
+                            "already has {}",
+                            prev.kind.keyword().to_ascii_uppercase()
+                        ))
+                        .help("a source has one transient waveform"));
+                    }
+                    let (spec, next) = self.wave(cx, kind, rest, i)?;
+                    el.wave = Some(spec);
+                    i = next;
+                }
+                Some(w @ ("sffm" | "am" | "trnoise" | "trrandom" | "external")) => {
+                    return Err(Diagnostic::error(
+                        codes::UNSUPPORTED_SOURCE,
+                        format!("`{}` sources are not supported", w.to_ascii_uppercase()),
+                    )
+                    .at(cx.tspan(t))
+                    .label("unsupported waveform")
+                    .help("sncircuit sources are DC, PULSE, SIN, EXP or PWL"));
+                }
+                _ if is_val(t) && el.value.is_none() && el.wave.is_none() => {
+                    el.value = Some(cx.value(t, "a source value")?);
+                    i += 1;
+                }
+                _ => {
+                    return Err(Diagnostic::error(
+                        codes::EXTRA_TOKENS,
+                        format!(
+                            "unexpected `{}` in {letter} `{name}`",
+                            &card.text[t.lo..t.hi]
+                        ),
+                    )
+                    .at(cx.span(t.lo, rest.last().unwrap().hi))
+                    .help(
+                        "a source is written V1 n+ n- [DC] value [PULSE(…)|SIN(…)|EXP(…)|PWL(…)]",
+                    ));
+                }
+            }
+        }
+        if el.value.is_none() && el.wave.is_none() {
+            return Err(Diagnostic::error(
+                codes::MISSING_FIELD,
+                format!("{letter} `{name}` has no value"),
+            )
+            .at(card.full_span())
+            .help("write V1 a 0 DC 5 or V1 a 0 PULSE(0 5 1m 1u 1u 1m 2m)"));
+        }
+        Ok(())
+    }
+
+    /// A waveform starting at `rest[i]` (its keyword); returns it and the
+    /// index after it.
+    fn wave(
+        &mut self,
+        cx: &CardCtx,
+        kind: WaveKind,
+        rest: &[Tok],
+        i: usize,
+    ) -> Result<(WaveSpec, usize), Diagnostic> {
+        let kw_tok = &rest[i];
+        let upper = kind.keyword().to_ascii_uppercase();
+        let mut j = i + 1;
+        let paren = rest.get(j).map(|t| &t.kind) == Some(&TokKind::LParen);
+        if paren {
+            j += 1;
+        }
+        let mut args = Vec::new();
+        let mut params = Vec::new();
+        let mut last_hi = rest[j - 1].hi;
+        loop {
+            let Some(t) = rest.get(j) else {
+                if paren {
+                    return Err(
+                        Diagnostic::error(codes::LEX, format!("unclosed `(` in {upper}"))
+                            .at(cx.span(kw_tok.lo, last_hi))
+                            .help(format!("close the argument list: {upper}(…)")),
+                    );
+                }
+                break;
+            };
+            match &t.kind {
+                TokKind::Comma => {
+                    j += 1;
+                    continue;
+                }
+                TokKind::RParen if paren => {
+                    last_hi = t.hi;
+                    j += 1;
+                    break;
+                }
+                _ => {}
+            }
+            // r= and td= (PWL), inside or after the parentheses.
+            if let (Some(w), Some(TokKind::Eq)) = (t.word(), rest.get(j + 1).map(|t| &t.kind)) {
+                let lw = w.to_ascii_lowercase();
+                if kind == WaveKind::Pwl && matches!(lw.as_str(), "r" | "td") {
+                    let Some(v) = rest.get(j + 2) else {
+                        return Err(Diagnostic::error(
+                            codes::BAD_PARAM,
+                            format!("`{lw}=` has no value"),
+                        )
+                        .at(cx.span(t.lo, rest[j + 1].hi))
+                        .help("write PWL(0 0 1m 1) r=0 td=1m"));
+                    };
+                    params.push(Param {
+                        name: cx.name(t).unwrap(),
+                        value: self.wave_value(cx, v)?,
+                    });
+                    last_hi = v.hi;
+                    j += 3;
+                    continue;
+                }
+                if paren {
+                    return Err(Diagnostic::error(
+                        codes::BAD_PARAM,
+                        format!("`{lw}=` is not a parameter of {upper}"),
+                    )
+                    .at(cx.tspan(t))
+                    .help(if kind == WaveKind::Pwl {
+                        "PWL takes (time, value) pairs and r=, td="
+                    } else {
+                        "the arguments are positional values"
+                    }));
+                }
+                break; // the next keyword of the card (dc=, ac=)
+            }
+            if !paren {
+                // Without parentheses the arguments run to the next keyword.
+                let is_value = match &t.kind {
+                    TokKind::Word(w) => lex::number_prefix(w).is_some() || !is_source_keyword(w),
+                    TokKind::Expr { .. } => true,
+                    _ => false,
+                };
+                if !is_value {
+                    break;
+                }
+            }
+            args.push(self.wave_value(cx, t)?);
+            last_hi = t.hi;
+            j += 1;
+        }
+        // PWL: r= / td= may follow the parentheses.
+        while kind == WaveKind::Pwl && j < rest.len() {
+            let (Some(t), Some(eq), Some(v)) = (rest.get(j), rest.get(j + 1), rest.get(j + 2))
+            else {
+                break;
+            };
+            let lw = t.word().map(str::to_ascii_lowercase);
+            if eq.kind != TokKind::Eq || !matches!(lw.as_deref(), Some("r" | "td")) {
+                break;
+            }
+            params.push(Param {
+                name: cx.name(t).unwrap(),
+                value: self.wave_value(cx, v)?,
+            });
+            last_hi = v.hi;
+            j += 3;
+        }
+        let span = cx.span(kw_tok.lo, last_hi);
+        let (min, max) = match kind {
+            WaveKind::Pulse => (2, 8),
+            WaveKind::Sin => (2, 6),
+            WaveKind::Exp => (2, 6),
+            WaveKind::Pwl => (2, usize::MAX),
+        };
+        let usage = match kind {
+            WaveKind::Pulse => "PULSE(v1 v2 [td [tr [tf [pw [per [np]]]]]])",
+            WaveKind::Sin => "SIN(vo va [freq [td [theta [phase]]]])",
+            WaveKind::Exp => "EXP(v1 v2 [td1 [tau1 [td2 [tau2]]]])",
+            WaveKind::Pwl => "PWL(t1 v1 t2 v2 …) [r=time] [td=delay]",
+        };
+        if args.len() < min || args.len() > max || (kind == WaveKind::Pwl && args.len() % 2 == 1) {
+            let what = if kind == WaveKind::Pwl && args.len() >= 2 {
+                format!("{upper} has an odd number of values ({})", args.len())
+            } else {
+                format!(
+                    "{upper} takes {} arguments, found {}",
+                    if max == usize::MAX {
+                        format!("at least {min}")
+                    } else {
+                        format!("{min} to {max}")
+                    },
+                    args.len()
+                )
+            };
+            return Err(Diagnostic::error(codes::BAD_VALUE, what)
+                .at(span)
+                .label("here")
+                .help(format!("write {usage}")));
+        }
+        Ok((
+            WaveSpec {
+                kind,
+                args,
+                params,
+                span,
+            },
+            j,
+        ))
+    }
+
+    /// A waveform argument: a number, `{expr}`, `'expr'` or a bare
+    /// parameter name (ngspice accepts `PWL(0 0 t 1)`).
+    fn wave_value(&self, cx: &CardCtx, t: &Tok) -> Result<SExpr, Diagnostic> {
+        cx.value_or_name(t, "a waveform value")
     }
 
     fn element(&mut self, cx: &CardCtx) -> Result<Element, Diagnostic> {
@@ -740,18 +1400,19 @@ impl Parser {
                     .find(char::is_whitespace)
                     .unwrap_or(card.text.len());
                 let what = match c {
-                    'l' => "inductors (L)",
+                    'l' => "inductors (L) are outside sncircuit's networks",
                     'e' | 'f' | 'g' | 'h' => "controlled sources (E, F, G, H)",
                     'd' => "diodes (D)",
                     'q' | 'j' | 'm' | 'z' => "transistors",
-                    'x' => "subcircuit instances (X)",
                     'k' => "coupled inductors (K)",
                     't' | 'o' | 'u' => "transmission lines",
                     's' | 'w' => "switches",
                     'a' => "XSPICE code models (A)",
                     _ => "",
                 };
-                let msg = if what.is_empty() {
+                let msg = if what.ends_with("networks") {
+                    format!("{what} (resistive edges, node capacitors and sources)")
+                } else if what.is_empty() {
                     format!(
                         "`{}` is not an element, directive or comment",
                         &card.text[..wl]
@@ -761,8 +1422,10 @@ impl Parser {
                 };
                 let help = if c == 'd' {
                     "model a diode as an edge: a B-source I={is*(exp(V(a,b)/vt)-1)} or R1 a b MODEL with `.model MODEL tunnel(...)`"
+                } else if c == 'l' {
+                    "at DC an inductor is a short: replace it by a 0 V source (V1 a b 0); transients with inductors need another simulator"
                 } else {
-                    "sncircuit elements: R (edge), C (node capacitance), V, I (DC sources), B (behavioural edge I={expr})"
+                    "sncircuit elements: R (edge), C (node capacitance), V, I (sources), B (behavioural edge I={expr}), X (subcircuit instance)"
                 };
                 return Err(Diagnostic::error(codes::UNSUPPORTED_ELEMENT, msg)
                     .at(card.span(0, wl))
@@ -823,6 +1486,7 @@ impl Parser {
             value: None,
             model: None,
             params: Vec::new(),
+            wave: None,
             span: card.full_span(),
         };
         match kind {
@@ -879,80 +1543,7 @@ impl Parser {
                 let e = expr::parse(body, base).map_err(|e| cx.expr_err(e))?;
                 el.value = Some(cx.sexpr(&e));
             }
-            ElementKind::V | ElementKind::I => {
-                let mut i = 0;
-                if rest
-                    .first()
-                    .and_then(|t| t.word())
-                    .is_some_and(|w| w.eq_ignore_ascii_case("dc"))
-                {
-                    i = 1;
-                }
-                let Some(t) = rest.get(i) else {
-                    return Err(Diagnostic::error(
-                        codes::MISSING_FIELD,
-                        format!("{letter} `{}` has no value", name.text),
-                    )
-                    .at(card.full_span())
-                    .help("write V1 a 0 DC 5"));
-                };
-                if let Some(w) = t.word() {
-                    let lw = w.to_ascii_lowercase();
-                    if matches!(
-                        lw.as_str(),
-                        "ac" | "pulse"
-                            | "sin"
-                            | "pwl"
-                            | "exp"
-                            | "sffm"
-                            | "am"
-                            | "trnoise"
-                            | "trrandom"
-                    ) {
-                        return Err(Diagnostic::error(
-                            codes::UNSUPPORTED_SOURCE,
-                            format!("`{w}` sources are not supported; only DC values"),
-                        )
-                        .at(cx.tspan(t))
-                        .label("time-dependent or AC specification")
-                        .help("sncircuit sources are DC: write V1 a 0 DC 5"));
-                    }
-                }
-                el.value = Some(cx.value(t, "a source value")?);
-                if let Some(extra) = rest.get(i + 1) {
-                    let w = extra.word().map(str::to_ascii_lowercase);
-                    if matches!(
-                        w.as_deref(),
-                        Some(
-                            "ac" | "pulse"
-                                | "sin"
-                                | "pwl"
-                                | "exp"
-                                | "sffm"
-                                | "am"
-                                | "trnoise"
-                                | "trrandom"
-                        )
-                    ) {
-                        return Err(Diagnostic::error(
-                            codes::UNSUPPORTED_SOURCE,
-                            "only the DC part of a source is supported",
-                        )
-                        .at(cx.span(extra.lo, rest.last().unwrap().hi))
-                        .label("AC or transient specification")
-                        .help("remove it; sncircuit sources are DC"));
-                    }
-                    return Err(Diagnostic::error(
-                        codes::EXTRA_TOKENS,
-                        format!(
-                            "unexpected `{}` after the source value",
-                            &card.text[extra.lo..extra.hi]
-                        ),
-                    )
-                    .at(cx.span(extra.lo, rest.last().unwrap().hi))
-                    .help("a DC source is written V1 n+ n- [DC] value"));
-                }
-            }
+            ElementKind::V | ElementKind::I => self.source_spec(cx, &mut el, rest, letter)?,
             ElementKind::R | ElementKind::C => {
                 let mut i = 0;
                 if let Some(t) = rest.first() {
@@ -982,6 +1573,17 @@ impl Parser {
                             }
                         }
                         i = 1;
+                    }
+                }
+                // `R1 a b 1k RMOD`: a value, then a resistor model.
+                if kind == ElementKind::R && el.value.is_some() {
+                    if let Some(t) = rest.get(1) {
+                        if t.word().is_some_and(|w| lex::number_prefix(w).is_none())
+                            && rest.get(2).map(|t| &t.kind) != Some(&TokKind::Eq)
+                        {
+                            el.model = cx.name(t);
+                            i = 2;
+                        }
                     }
                 }
                 el.params = cx.params(&rest[i..], letter)?;
@@ -1020,7 +1622,300 @@ impl Parser {
 
 const DIRECTIVES: &[&str] = &[
     "title", "param", "func", "include", "model", "ic", "op", "dc", "tran", "options", "end",
+    "subckt", "ends", "lib", "endl",
 ];
+
+/// The cards of `.lib SECTION` … `.endl` in a library file (the range
+/// between them).
+fn lib_section(cards: &[Card], sec: &str) -> Option<std::ops::Range<usize>> {
+    let head = |c: &Card| {
+        let l = c.text.to_ascii_lowercase();
+        let mut w = l.split_whitespace();
+        (w.next() == Some(".lib")).then(|| (w.next().map(str::to_string), w.next().is_none()))
+    };
+    let start = cards
+        .iter()
+        .position(|c| head(c).is_some_and(|(n, one)| one && n.as_deref() == Some(sec)))?;
+    let end = cards[start + 1..]
+        .iter()
+        .position(|c| c.text.to_ascii_lowercase().starts_with(".endl"))
+        .map_or(cards.len(), |k| start + 1 + k);
+    Some(start + 1..end)
+}
+
+/// Names of the `.lib SECTION` headers of a library file.
+fn lib_sections(cards: &[Card]) -> Vec<String> {
+    cards
+        .iter()
+        .filter_map(|c| {
+            let l = c.text.to_ascii_lowercase();
+            let w: Vec<&str> = l.split_whitespace().collect();
+            (w.len() == 2 && w[0] == ".lib").then(|| w[1].to_string())
+        })
+        .collect()
+}
+
+/// `.subckt NAME port… [params:] [p=default …]`.
+fn parse_subckt(cx: &CardCtx, after: usize) -> Result<SubcktDef, Diagnostic> {
+    let toks = lex::tokens(&cx.card.text, after).map_err(|e| cx.lex_err(e))?;
+    let help = "write .subckt NAME node1 node2 … [params: p=1 …]";
+    let Some(name) = toks.first().and_then(|t| cx.name(t)) else {
+        return Err(
+            Diagnostic::error(codes::MISSING_FIELD, "`.subckt` needs a name")
+                .at(cx.card.full_span())
+                .help(help),
+        );
+    };
+    let (ports, params) = nodes_then_params(cx, &toks[1..], "subcircuit")?;
+    Ok(SubcktDef {
+        name,
+        ports,
+        params,
+        items: Vec::new(),
+        span: cx.card.full_span(),
+        body: cx.card.full_span(),
+    })
+}
+
+/// Words up to `params:` or the first `name=value`, then the parameters.
+fn nodes_then_params(
+    cx: &CardCtx,
+    toks: &[Tok],
+    what: &str,
+) -> Result<(Vec<Name>, Vec<Param>), Diagnostic> {
+    let mut words = Vec::new();
+    let mut i = 0;
+    while i < toks.len() {
+        let t = &toks[i];
+        if toks.get(i + 1).map(|t| &t.kind) == Some(&TokKind::Eq) {
+            break;
+        }
+        let Some(w) = t.word() else {
+            return Err(Diagnostic::error(
+                codes::BAD_VALUE,
+                format!("expected a node name or params: in a {what} card"),
+            )
+            .at(cx.tspan(t))
+            .help("parameters are written params: name=value"));
+        };
+        if w.eq_ignore_ascii_case("params:") {
+            i += 1;
+            break;
+        }
+        words.push(cx.name(t).unwrap());
+        i += 1;
+    }
+    let params = cx.params_with(&toks[i..], what, true)?;
+    Ok((words, params))
+}
+
+/// `Xname node… SUBCKT [params:] [p=value …]`.
+fn parse_instance(cx: &CardCtx) -> Result<Instance, Diagnostic> {
+    let toks = lex::tokens(&cx.card.text, 0).map_err(|e| cx.lex_err(e))?;
+    let name = cx.name(&toks[0]).ok_or_else(|| {
+        Diagnostic::error(codes::BAD_VALUE, "expected an instance name").at(cx.tspan(&toks[0]))
+    })?;
+    let (mut words, params) = nodes_then_params(cx, &toks[1..], "subcircuit instance")?;
+    let Some(subckt) = words.pop() else {
+        return Err(Diagnostic::error(
+            codes::MISSING_FIELD,
+            format!("instance `{}` names no subcircuit", name.text),
+        )
+        .at(cx.card.full_span())
+        .help("write X1 node1 node2 SUBCKT [params: p=1]"));
+    };
+    Ok(Instance {
+        name,
+        nodes: words,
+        subckt,
+        params,
+        span: cx.card.full_span(),
+    })
+}
+
+/// `V(a)` or `V(a,b)` at `toks[*i]`.
+fn meas_probe(cx: &CardCtx, toks: &[Tok], i: &mut usize) -> Result<Probe, Diagnostic> {
+    let bad = |t: Option<&Tok>| {
+        Diagnostic::error(
+            codes::BAD_VALUE,
+            "expected a node voltage V(node) or V(node,node)",
+        )
+        .at(t
+            .map(|t| cx.tspan(t))
+            .unwrap_or_else(|| cx.card.full_span()))
+        .help("`.meas` measures node voltages; branch currents i(…) are not supported")
+    };
+    let v = toks.get(*i);
+    if !v
+        .and_then(|t| t.word())
+        .is_some_and(|w| w.eq_ignore_ascii_case("v"))
+        || toks.get(*i + 1).map(|t| &t.kind) != Some(&TokKind::LParen)
+    {
+        return Err(bad(v));
+    }
+    let Some(pos) = toks.get(*i + 2).and_then(|t| cx.name(t)) else {
+        return Err(bad(toks.get(*i + 2)));
+    };
+    let mut j = *i + 3;
+    let mut neg = None;
+    if toks.get(j).map(|t| &t.kind) == Some(&TokKind::Comma) {
+        neg = toks.get(j + 1).and_then(|t| cx.name(t));
+        if neg.is_none() {
+            return Err(bad(toks.get(j + 1)));
+        }
+        j += 2;
+    }
+    if toks.get(j).map(|t| &t.kind) != Some(&TokKind::RParen) {
+        return Err(bad(toks.get(j)));
+    }
+    *i = j + 1;
+    Ok(Probe { pos, neg })
+}
+
+/// `key=value` pairs of a `.meas` card (keys lower case; `last` is kept as
+/// the value −1).
+fn meas_keys(
+    cx: &CardCtx,
+    toks: &[Tok],
+    i: &mut usize,
+) -> Result<Vec<(String, SExpr)>, Diagnostic> {
+    let mut out = Vec::new();
+    while let (Some(k), Some(eq), Some(v)) = (toks.get(*i), toks.get(*i + 1), toks.get(*i + 2)) {
+        let Some(kw) = k.word().map(str::to_ascii_lowercase) else {
+            break;
+        };
+        if eq.kind != TokKind::Eq
+            || !matches!(
+                kw.as_str(),
+                "at" | "val" | "rise" | "fall" | "cross" | "td" | "from" | "to"
+            )
+        {
+            break;
+        }
+        let value = if v.word().is_some_and(|w| w.eq_ignore_ascii_case("last")) {
+            SExpr::num(-1.0, cx.tspan(v))
+        } else {
+            cx.value_or_name(v, &format!("a value for `{kw}`"))?
+        };
+        out.push((kw, value));
+        *i += 3;
+    }
+    Ok(out)
+}
+
+/// `V(x)=value [keys]` or `V(x) val=value [keys]`.
+fn meas_cond(cx: &CardCtx, toks: &[Tok], i: &mut usize) -> Result<MeasCond, Diagnostic> {
+    let probe = meas_probe(cx, toks, i)?;
+    let mut val = None;
+    if toks.get(*i).map(|t| &t.kind) == Some(&TokKind::Eq) {
+        let Some(v) = toks.get(*i + 1) else {
+            return Err(Diagnostic::error(
+                codes::MISSING_FIELD,
+                "a `.meas` condition needs a value",
+            )
+            .at(cx.card.full_span()));
+        };
+        val = Some(cx.value_or_name(v, "a crossing value")?);
+        *i += 2;
+    }
+    let kv = meas_keys(cx, toks, i)?;
+    let get = |k: &str| kv.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+    let val = val.or_else(|| get("val")).ok_or_else(|| {
+        Diagnostic::error(
+            codes::MISSING_FIELD,
+            "a `.meas` condition needs a value: V(x)=v or val=v",
+        )
+        .at(cx.card.full_span())
+    })?;
+    let n = |e: Option<SExpr>| -> Result<Option<u32>, Diagnostic> {
+        match e {
+            None => Ok(Some(1)),
+            Some(SExpr {
+                kind: SExprKind::Num(-1.0),
+                ..
+            }) => Ok(None),
+            Some(SExpr {
+                kind: SExprKind::Num(x),
+                span,
+            }) => {
+                if x >= 1.0 && x.fract() == 0.0 && x < 1e9 {
+                    Ok(Some(x as u32))
+                } else {
+                    Err(Diagnostic::error(
+                        codes::BAD_VALUE,
+                        "rise=, fall= and cross= count crossings from 1 (or last)",
+                    )
+                    .at(span))
+                }
+            }
+            Some(e) => Err(Diagnostic::error(
+                codes::BAD_VALUE,
+                "rise=, fall= and cross= take a number or last",
+            )
+            .at(e.span)),
+        }
+    };
+    let crossing = if let Some(e) = get("rise") {
+        Crossing::Rise(n(Some(e))?)
+    } else if let Some(e) = get("fall") {
+        Crossing::Fall(n(Some(e))?)
+    } else {
+        Crossing::Cross(n(get("cross"))?)
+    };
+    Ok(MeasCond {
+        probe,
+        val,
+        crossing,
+        td: get("td"),
+    })
+}
+
+/// Whether a title line reads like an element card (`R1 a b 1k`) or a
+/// directive (`.tran 1m 10`): SPICE still takes it as the title.
+fn looks_like_card(title: &str) -> bool {
+    let w: Vec<&str> = title.split_whitespace().collect();
+    let Some(first) = w.first() else { return false };
+    let lower = first.to_ascii_lowercase();
+    if let Some(d) = lower.strip_prefix('.') {
+        return DIRECTIVES.contains(&d)
+            || matches!(d, "ac" | "noise" | "tf" | "print" | "save" | "meas");
+    }
+    // An element name with a digit (`R1`, `Vin2`), two plain node words,
+    // then a value: a title such as "RC filter test 1" is not a card.
+    let word = |t: &str| t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    let element = lower.starts_with(|c: char| "rcvibxl".contains(c))
+        && word(&lower)
+        && lower.chars().any(|c| c.is_ascii_digit());
+    element
+        && w.len() >= 4
+        && word(w[1])
+        && word(w[2])
+        && (lex::spice_number(w[3]).is_some()
+            || w[3].starts_with('{')
+            || matches!(
+                w[3].to_ascii_lowercase().as_str(),
+                "dc" | "pulse" | "sin" | "pwl" | "exp"
+            )
+            || w[3].contains('('))
+}
+
+/// Words that start another part of a source card.
+fn is_source_keyword(w: &str) -> bool {
+    matches!(
+        w.to_ascii_lowercase().as_str(),
+        "dc" | "ac"
+            | "pulse"
+            | "sin"
+            | "exp"
+            | "pwl"
+            | "sffm"
+            | "am"
+            | "trnoise"
+            | "trrandom"
+            | "r"
+            | "td"
+    )
+}
 
 /// The closest candidate within edit distance 2.
 pub fn suggest<'a>(word: &str, candidates: &[&'a str]) -> Option<&'a str> {
