@@ -356,17 +356,24 @@ fn criterion(samples: &[Sample], tol: f64) -> Criterion {
         if z[i] == 0.0 {
             continue;
         }
+        // Values equal to 1e-6 relative (an odd ψ̄ at ±ζ, computed to the
+        // sweep's tolerance) keep the first sample, so that changes in ψ̄
+        // below that accuracy do not move the reported extremum or witness
+        // from one end of the range to the other.
+        let tie = |a: f64, b: f64| {
+            a.is_finite() && b.is_finite() && (a - b).abs() <= 1e-6 * a.abs().max(b.abs())
+        };
         let r = h[i] / z[i];
-        if r < min_r {
+        if r < min_r && !tie(r, min_r) {
             min_r = r;
             at_min = z[i];
         }
-        if r > max_r {
+        if r > max_r && !tie(r, max_r) {
             max_r = r;
             at_max = z[i];
         }
         let s = h[i] * z[i].signum();
-        if s < -tol && worst.is_none_or(|w| s < w.1) {
+        if s < -tol && worst.is_none_or(|w| s < w.1 && !tie(s, w.1)) {
             worst = Some((z[i], s));
         }
     }

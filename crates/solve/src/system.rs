@@ -18,6 +18,12 @@ use crate::linsys::SymPattern;
 use sncircuit_model::{Circuit, Term};
 use std::sync::Arc;
 
+/// The rounding floor's tension part is capped at this fraction of the
+/// largest current at a node: a slope so steep that the potentials' last bit
+/// moves more current than that (a Josephson junction with ic = 10³⁰⁸, seen
+/// by the mutation test) means the state is not resolved, not that the
+/// test may be relaxed.
+pub const SPREAD_CAP: f64 = 1e-6;
 /// What the solver may change in the circuit: a source value (sweeps) or a
 /// scale on all sources (source stepping).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -476,25 +482,33 @@ impl System {
 
     /// The rounding error of each unknown's KCL residual: 4ε per current
     /// summed, and for a voltage-controlled edge (`cc[k]` false) the
-    /// current's error from its tension's rounding, |ψ'|·4ε·(|y_a| + |y_b|).
-    /// No test asks for a residual below this floor: it is what the
+    /// current's error from its tension's rounding, |ψ'|·4ε·(|y_a| + |y_b|),
+    /// the latter capped at [`SPREAD_CAP`] times the largest current at the
+    /// unknown. No test asks for a residual below this floor: it is what the
     /// potentials, held in floating point, can pin (with SPICE's tolerances
     /// it matters only for abstol ≲ 10⁻¹³).
     pub fn rounding_floor(&self, i: &[f64], g: &[f64], cc: &[bool], y: &[f64], floor: &mut [f64]) {
         const E4: f64 = 4.0 * f64::EPSILON;
+        let n = floor.len();
+        let mut spread = vec![0.0f64; n];
+        let mut big = vec![0.0f64; n];
         floor.iter_mut().for_each(|v| *v = 0.0);
         let pot = |n: Option<u32>| n.map(|n| y[n as usize].abs()).unwrap_or(0.0);
         for (k, e) in self.edges.iter().enumerate() {
-            let mut t = E4 * i[k].abs();
-            if !cc[k] {
-                t += g[k].abs() * E4 * (pot(e.na) + pot(e.nb));
+            let t = if cc[k] {
+                0.0
+            } else {
+                g[k].abs() * E4 * (pot(e.na) + pot(e.nb))
+            };
+            for v in [e.va, e.vb].into_iter().flatten() {
+                let v = v as usize;
+                floor[v] += E4 * i[k].abs();
+                spread[v] += t;
+                big[v] = big[v].max(i[k].abs());
             }
-            if let Some(a) = e.va {
-                floor[a as usize] += t;
-            }
-            if let Some(b) = e.vb {
-                floor[b as usize] += t;
-            }
+        }
+        for v in 0..n {
+            floor[v] += spread[v].min(SPREAD_CAP * big[v]);
         }
     }
 

@@ -141,21 +141,23 @@ pub fn check(c: &Topology, tol: &Tol, s: &DcState, cc: &[bool]) -> Kcl {
         add(a, b, f);
     }
     let pot = |t: Term| t.node().map(|i| s.potentials[i]).unwrap_or(0.0);
+    let mut spread = vec![0.0f64; n];
     for (k, &(a, b)) in c.edges.iter().enumerate() {
-        let mut t = E4 * s.flows[k].abs();
+        let mut t = 0.0;
         if !cc.get(k).copied().unwrap_or(false) {
             // A flow computed as ψ(v) from rounded potentials.
             let v = pot(a) - pot(b);
             let d = E4 * (pot(a).abs() + pot(b).abs());
             let f = &c.funcs[k];
-            let spread = 0.5 * (f.eval(v + d) - f.eval(v - d)).abs();
-            if spread.is_finite() {
-                t += spread;
+            let sp = 0.5 * (f.eval(v + d) - f.eval(v - d)).abs();
+            if sp.is_finite() {
+                t = sp;
             }
         }
         for x in [a, b] {
             if let Some(i) = x.node() {
-                floor[i] += t;
+                floor[i] += E4 * s.flows[k].abs();
+                spread[i] += t;
             }
         }
     }
@@ -171,6 +173,9 @@ pub fn check(c: &Topology, tol: &Tol, s: &DcState, cc: &[bool]) -> Kcl {
                 floor[j] += E4 * i.abs();
             }
         }
+    }
+    for k in 0..n {
+        floor[k] += spread[k].min(crate::system::SPREAD_CAP * big[k]);
     }
     let mut out = Kcl::default();
     for k in 0..n {
