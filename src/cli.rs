@@ -157,6 +157,10 @@ pub struct AnalyzeArgs {
     /// Write the report to this file (atomically) instead of standard output.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// Draw Theorem 2's criterion for the first non-strictly-positive edge:
+    /// ψ̄ against −ψ_k̂ with the sign regions shaded (FILE.svg or FILE.png).
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
     #[command(flatten)]
     pub tol: Tolerances,
 }

@@ -185,3 +185,21 @@ fn bad_arguments_have_documented_exit_codes() {
     run(&["analyze", "does-not-exist.cir"]).code(2);
     run(&["analyze"]).code(1);
 }
+
+/// `--plot` draws Theorem 2's criterion for the attacker (a PNG with its
+/// signature and a plausible size), and refuses a network with no attacker
+/// before writing anything.
+#[test]
+fn plot_draws_the_criterion_or_refuses() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("f1.png");
+    run(&["analyze", "netlists/paper/sec5-f1.cir", "--plot", s(&png)]).ok();
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(bytes.len() > 10_000, "{} bytes", bytes.len());
+    let svg = dir.path().join("none.svg");
+    run(&["analyze", "netlists/paper/cocontent.cir", "--plot", s(&svg)])
+        .code(2)
+        .stderr_has("no non-strictly-positive edge");
+    assert!(!svg.exists());
+}

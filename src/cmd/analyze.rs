@@ -3,7 +3,8 @@
 
 use crate::cli::AnalyzeArgs;
 use crate::load::load;
-use crate::out::{emit, CmdResult, Failure};
+use crate::out::{emit, CmdResult, Failure, Output};
+use crate::plot::{CriterionFig, Figure};
 use serde::Serialize;
 use sncircuit_analysis::simulate::{simulate, Observation, Outcome, SimConfig};
 use sncircuit_analysis::{analyze, text, Config, Report};
@@ -65,6 +66,13 @@ pub fn run(a: AnalyzeArgs, quiet: bool) -> CmdResult {
     let mut l = load(&a.netlist, quiet)?;
     super::apply_tolerances(&mut l.circuit.options, &a.tol)?;
     let c = &l.circuit;
+    // The picture's path is checked before the work (docs/output.md).
+    let inputs = crate::out::inputs(&l.parsed);
+    let inputs: Vec<&std::path::Path> = inputs.iter().map(|p| p.as_path()).collect();
+    let plot_out = match &a.plot {
+        Some(p) => Some(Output::open(Some(p), &inputs)?),
+        None => None,
+    };
     let cfg = Config {
         range: a.range,
         points: a.points,
@@ -78,6 +86,28 @@ pub fn run(a: AnalyzeArgs, quiet: bool) -> CmdResult {
             a.netlist.display()
         ))
     })?;
+    if let Some(o) = plot_out {
+        let Some(att) = report.attackers.iter().find(|x| !x.samples.is_empty()) else {
+            return Err(Failure::Input(format!(
+                "error: --plot: `{}` has no non-strictly-positive edge with an equivalent edge function, so Theorem 2 has no criterion to draw\n  = help: the report without --plot says why\n",
+                a.netlist.display()
+            )));
+        };
+        let fig = Figure::Criterion(CriterionFig {
+            title: format!(
+                "Theorem 2 for {} in {} ({})",
+                att.edge,
+                a.netlist.display(),
+                report.verdict.name()
+            ),
+            zeta: att.samples.iter().map(|s| s.zeta).collect(),
+            psibar: att.samples.iter().map(|s| s.psi_bar).collect(),
+            psik: att.samples.iter().map(|s| s.psi_hat).collect(),
+            psibar_label: format!("ψ_eq between {} and {} without {}", att.p, att.q, att.edge),
+            edge_label: att.edge.clone(),
+        });
+        crate::plot::write(o, &fig)?;
+    }
     let obs = if a.simulate {
         let sc = SimConfig {
             tstop: a.tstop,
