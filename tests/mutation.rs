@@ -598,8 +598,10 @@ fn check_op(c: &Circuit, json: &serde_json::Value) -> Result<(), String> {
 /// A field of a CSV body (the header, with node names, is skipped) that is
 /// not a finite number.
 fn non_finite_csv(text: &str) -> Option<String> {
+    // `# partial: …` marks a result cut short (docs/output.md), not a value.
     text.lines()
         .skip(1)
+        .filter(|l| !l.starts_with('#'))
         .flat_map(|l| l.split(','))
         .find(|w| !w.trim().parse::<f64>().is_ok_and(f64::is_finite))
         .map(str::to_string)
