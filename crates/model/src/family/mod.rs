@@ -3,7 +3,7 @@
 //! Every edge is a voltage-controlled resistor `i = ψ(v)`. A family answers,
 //! for a tension `v`: the current ψ(v), the exact slope ψ'(v), the cocontent
 //! G(v) = ∫₀ᵛ ψ, and what it knows about itself ([`EdgeTraits`]: monotone?
-//! odd? its sign in the sense of the paper's Definition 4, its equilibria
+//! odd? its sign in the sense of the paper's Definition 5, its equilibria
 //! I_k, kinks, where its slope is unbounded).
 //!
 //! A new family is one file in this folder and one line in [`REGISTRY`].
