@@ -487,12 +487,10 @@ impl LinSolver {
                 break;
             }
             if it >= maxit {
-                if crate::newton::debug() {
-                    eprintln!(
-                        "  cg: no convergence after {it} iterations, rel residual {:.2e}",
-                        rn.sqrt() / bnorm
-                    );
-                }
+                log::debug!(
+                    "  cg: no convergence after {it} iterations, rel residual {:.2e}",
+                    rn.sqrt() / bnorm
+                );
                 self.stats.cg_iterations += it;
                 // Retries must not reuse this forest.
                 self.tree_stale = true;
@@ -519,9 +517,7 @@ impl LinSolver {
                 }
             }
         }
-        if crate::newton::debug() {
-            eprintln!("  cg: {it} iterations");
-        }
+        log::debug!("  cg: {it} iterations");
         rhs.copy_from_slice(x);
         Ok(())
     }

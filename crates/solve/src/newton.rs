@@ -585,10 +585,13 @@ fn currents_settled(sys: &System, edges: &Edges, tol: &Tol, vhat: &[f64], w: &mu
         }
         unsettled.retain(|&(k, end)| {
             let keep = end.is_none_or(|v| count[&v] > 1);
-            if keep && debug() {
-                eprintln!(
+            if keep {
+                log::debug!(
                     "  unsettled edge {k}: cc {} i {:e} v̂ {:e} node tension {:e}",
-                    edges.cc[k], w.i[k], vhat[k], w.v[k]
+                    edges.cc[k],
+                    w.i[k],
+                    vhat[k],
+                    w.v[k]
                 );
             }
             keep
@@ -655,9 +658,7 @@ fn relax(
     if ok {
         ok = evaluate(sys, edges, st, extra, w).is_none() && residual_ok(tol, edges, w, &st.vhat);
     }
-    if debug() {
-        eprintln!("  relaxation: converged {ok}");
-    }
+    log::debug!("  relaxation: converged {ok}");
     if !ok {
         st.x = save.0;
         st.vhat = save.1;
@@ -755,16 +756,12 @@ impl Relax<'_> {
                 continue;
             }
             if budget == 0 {
-                if debug() {
-                    eprintln!("  relax: budget spent at unknown {v}");
-                }
+                log::debug!("  relax: budget spent at unknown {v}");
                 return false;
             }
             budget -= 1;
             let Some(block) = self.block(w, v) else {
-                if debug() {
-                    eprintln!("  relax: no block at unknown {v}");
-                }
+                log::debug!("  relax: no block at unknown {v}");
                 return false;
             };
             if !self.relax_block(st, w, &block, &mut visited) {
@@ -857,12 +854,10 @@ impl Relax<'_> {
                 (fv, fp)
             };
             let Some(d) = scalar_root(f, ftol, lo, hi) else {
-                if debug() {
-                    eprintln!(
-                        "  relax: no shift of block at unknown {} within the step tolerance",
-                        block[0].0
-                    );
-                }
+                log::debug!(
+                    "  relax: no shift of block at unknown {} within the step tolerance",
+                    block[0].0
+                );
                 return false;
             };
             for &(u, _) in block {
@@ -1029,12 +1024,10 @@ pub fn hybrid(
         let settled = !opts.current_test
             || currents_settled(sys, edges, tol, &st.vhat, w)
             || iter == 0 && opts.min_iter == 0;
-        if debug() {
-            eprintln!(
-                "  conv: step_small {last_step_small} settled {settled} residual_ok {}",
-                residual_ok(tol, edges, w, &st.vhat)
-            );
-        }
+        log::debug!(
+            "  conv: step_small {last_step_small} settled {settled} residual_ok {}",
+            residual_ok(tol, edges, w, &st.vhat)
+        );
         if last_step_small
             && iter >= opts.min_iter
             && residual_ok(&rtol, edges, w, &st.vhat)
@@ -1049,9 +1042,7 @@ pub fn hybrid(
         rep.iterations += 1;
         let wt = weights(tol, w);
         let (m0, wr, wri, wmm, wmi) = merit(tol, edges, &wt, &w.r, &w.v, &st.vhat);
-        if debug() {
-            eprintln!("hybrid it {iter}: merit {m0:.3e} worst r {wr:.2e}@{wri} worst m {wmm:.2e}@{wmi} x={:?} vhat={:?} v={:?}", &st.x[..st.x.len().min(4)], &st.vhat[..st.vhat.len().min(4)], &w.v[..w.v.len().min(4)]);
-        }
+        log::debug!("hybrid it {iter}: merit {m0:.3e} worst r {wr:.2e}@{wri} worst m {wmm:.2e}@{wmi} x={:?} vhat={:?} v={:?}", &st.x[..st.x.len().min(4)], &st.vhat[..st.vhat.len().min(4)], &w.v[..w.v.len().min(4)]);
         // Right-hand side: −(r + Σ_cc g·(v − v̂)) in edge-incidence form.
         let mut accepted = false;
         for attempt in 0..6 {
@@ -1090,9 +1081,7 @@ pub fn hybrid(
             let mut found = false;
             for _ in 0..if chord { 1 } else { 12 } {
                 let m = trial(sys, edges, st, extra, &wt, t, w);
-                if debug() {
-                    eprintln!("   t={t:e} merit {m:.3e}");
-                }
+                log::debug!("   t={t:e} merit {m:.3e}");
                 if m.is_finite() && (m <= (1.0 - 1e-4 * t) * m0 || m <= tiny) {
                     found = true;
                     break;
@@ -1138,11 +1127,6 @@ pub fn hybrid(
     rep.factorizations = w.lin.stats.factorizations - f0;
     fill_report(&mut rep, tol, edges, w, &st.vhat);
     rep
-}
-
-pub fn debug() -> bool {
-    static D: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *D.get_or_init(|| std::env::var_os("SNCIRCUIT_DEBUG").is_some())
 }
 
 fn cc_rhs(sys: &System, k: usize, d: f64, rhs: &mut [f64]) {

@@ -454,9 +454,7 @@ impl Dc {
         }
         let k = self.check_state();
         if !k.ok() {
-            if crate::newton::debug() {
-                eprintln!("acceptance: converged iterate rejected: {k:?}");
-            }
+            log::debug!("acceptance: converged iterate rejected: {k:?}");
             self.rejected = Some(k);
             return false;
         }
@@ -761,9 +759,7 @@ impl Dc {
             }
         }
         let mg = self.merit_here();
-        if crate::newton::debug() {
-            eprintln!("extrapolated predictor: merit {mg:.3e} (last solution {mo:.3e})");
-        }
+        log::debug!("extrapolated predictor: merit {mg:.3e} (last solution {mo:.3e})");
         if !(mg < mo) {
             self.state = old;
             self.sys.set_param(p, p0);

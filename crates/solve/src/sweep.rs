@@ -310,12 +310,10 @@ fn natural(
         }
         total_iters += iters;
         let facts = dc.lin_stats().factorizations - f0;
-        if crate::newton::debug() {
-            eprintln!(
-                "point {target}: {iters} iterations, {facts} factorizations, converged {}",
-                rep.converged
-            );
-        }
+        log::debug!(
+            "point {target}: {iters} iterations, {facts} factorizations, converged {}",
+            rep.converged
+        );
         points.push(record_point(c, dc, spec, target, 0, iters, facts));
         broke = notify(&mut observe, points.last());
         push_history(&mut hist, target, dc);

@@ -700,9 +700,7 @@ pub fn transient_observed(
         if !r.converged {
             st = save;
             stats.rejected += 1;
-            if crate::newton::debug() {
-                eprintln!("reject newton at t={t:.6} h={h:.3e}");
-            }
+            log::debug!("reject newton at t={t:.6} h={h:.3e}");
             fails_in_row += 1;
             h *= 0.125;
             cause = format!(
@@ -760,12 +758,13 @@ pub fn transient_observed(
                 qk = k;
             }
         }
-        if crate::newton::debug() {
-            eprintln!(
-                "lte t={t:.6} h={h:.3e} q={q:.3} var={qk} x={:.6e} xn={:.6e} pred={:.6e} it={}",
-                st.x[qk], xn[qk], xpred[qk], r.iterations
-            );
-        }
+        log::debug!(
+            "lte t={t:.6} h={h:.3e} q={q:.3} var={qk} x={:.6e} xn={:.6e} pred={:.6e} it={}",
+            st.x[qk],
+            xn[qk],
+            xpred[qk],
+            r.iterations
+        );
         if hist.len() < 2 {
             // First step: no predictor information yet; accept and grow carefully.
             q = q.min(0.5);
@@ -773,9 +772,7 @@ pub fn transient_observed(
         if q > 1.0 {
             st = save;
             stats.rejected += 1;
-            if crate::newton::debug() {
-                eprintln!("reject lte at t={t:.6} h={h:.3e}");
-            }
+            log::debug!("reject lte at t={t:.6} h={h:.3e}");
             let fac = (0.9 * q.powf(-1.0 / (order as f64 + 1.0))).clamp(0.1, 0.9);
             h *= fac;
             let at = node_of_var(c, &sys, qk);
@@ -806,9 +803,7 @@ pub fn transient_observed(
         if order == 2 && !sources.timed() && caps.is_empty() && l_new > l_old + allow {
             st = save;
             stats.rejected += 1;
-            if crate::newton::debug() {
-                eprintln!("reject energy at t={t:.6} h={h:.3e}");
-            }
+            log::debug!("reject energy at t={t:.6} h={h:.3e}");
             bdf1_left = 3;
             continue;
         }
