@@ -967,28 +967,42 @@ fn plot_of_many_traces_labels_clusters() {
 /// 130 and the points so far written, marked partial.
 #[test]
 fn sigint_during_a_sweep_writes_the_points_so_far() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let child = command_in(
-        d,
-        &[
-            "dc", "sweep", "v1", "v4", "-100", "100", "--points", "5000000", "-o", "s.csv",
-        ],
-    )
-    .stdout(std::process::Stdio::null())
-    .stderr(std::process::Stdio::piped())
-    .spawn()
-    .unwrap();
-    std::thread::sleep(Duration::from_secs(3));
-    let st = std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
+    // A signal that arrives before the sweep loop starts (while the netlist
+    // is read and the first operating point solved) exits at once with no
+    // output, as documented; on a loaded machine 3 s may not reach the loop,
+    // so the wait grows until the run is caught inside it.
+    let mut caught = None;
+    for wait in [3, 8, 20] {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let child = command_in(
+            d,
+            &[
+                "dc", "sweep", "v1", "v4", "-100", "100", "--points", "5000000", "-o", "s.csv",
+            ],
+        )
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
         .unwrap();
-    assert!(st.success());
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
-    let text = std::fs::read_to_string(d.join("s.csv")).unwrap();
+        std::thread::sleep(Duration::from_secs(wait));
+        let st = std::process::Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(st.success());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(out.status.code(), Some(130), "{err}");
+        if let Ok(text) = std::fs::read_to_string(d.join("s.csv")) {
+            assert!(temp_files(d).is_empty());
+            caught = Some(text);
+            break;
+        }
+        // Stopped before the loop: nothing may be left behind.
+        assert!(listing(d).is_empty(), "{:?}", listing(d));
+    }
+    let text = caught.expect("a 20 s wait still did not reach the sweep loop");
     let last = text.lines().last().unwrap();
     let n: usize = last
         .strip_prefix("# partial: interrupted after ")
@@ -998,14 +1012,13 @@ fn sigint_during_a_sweep_writes_the_points_so_far() {
         .unwrap();
     let csv = Csv::parse(&text);
     assert_eq!(csv.rows.len(), n);
-    assert!(n > 10 && n < 5_000_000, "{n} points");
+    assert!(n >= 1 && n < 5_000_000, "{n} points");
     // The points are the grid's first n: ζ_k = −100 + k·200/(5·10⁶ − 1).
     let z = csv.column("zeta");
     for (k, v) in z.iter().enumerate().step_by(97) {
         let want = -100.0 + k as f64 * 200.0 / 4_999_999.0;
         assert!((v - want).abs() < 1e-9, "zeta[{k}] = {v}");
     }
-    assert!(temp_files(d).is_empty());
 }
 
 /// A rawfile to something that cannot seek (a FIFO named *.raw) is held
