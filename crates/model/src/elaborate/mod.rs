@@ -241,6 +241,9 @@ impl<'a> Elab<'a> {
     /// maps to `Err(())`, already reported.
     fn models(&mut self, deck: &Deck) -> HashMap<String, Result<ModelBase, ()>> {
         let mut models: HashMap<String, &ModelDef> = HashMap::new();
+        // Deck order, so that the diagnostics of several bad cards come out
+        // in the order of the cards.
+        let mut order: Vec<&ModelDef> = Vec::new();
         for item in &deck.items {
             if let Item::Model(m) = item {
                 if let Some(prev) = models.get(&m.name.text) {
@@ -249,10 +252,12 @@ impl<'a> Elab<'a> {
                     continue;
                 }
                 models.insert(m.name.text.clone(), m);
+                order.push(m);
             }
         }
         let mut built_models: HashMap<String, Result<ModelBase, ()>> = HashMap::new();
-        for (name, m) in &models {
+        for m in order {
+            let name = &m.name.text;
             let r = self.model_base(m);
             let r = match r {
                 Ok(b) => Ok(b),

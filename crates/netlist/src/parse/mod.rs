@@ -429,7 +429,9 @@ pub fn suggest<'a>(word: &str, candidates: &[&'a str]) -> Option<&'a str> {
         .iter()
         .map(|c| (edit_distance(word, c), *c))
         .filter(|(d, _)| *d <= 2)
-        .min_by_key(|(d, _)| *d)
+        // Ties go to the alphabetically first name, so that the hint does not
+        // depend on the order of the candidates (often a HashMap's).
+        .min_by_key(|&(d, c)| (d, c))
         .map(|(_, c)| c)
 }
 
