@@ -12,6 +12,7 @@
 //!   Cholesky factor would fill in badly (expander-like random graphs); it
 //!   falls back to LU if it meets negative curvature.
 
+use crate::graph::UnionFind;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering,
@@ -23,10 +24,16 @@ use faer::{Conj, MatMut, Par, Side};
 /// A symmetric pattern stored as its lower triangle (with the full diagonal)
 /// in compressed sparse columns with sorted row indices.
 #[derive(Debug, Clone)]
+///
+/// The fields are private and written only by [`SymPattern::new`], so every
+/// pattern satisfies the invariants faer's unchecked constructors rely on:
+/// `col_ptr` has n + 1 nondecreasing entries ending at `row_idx.len()`, and
+/// each column's row indices are sorted, distinct, at least the column
+/// index (lower triangle, diagonal first) and below n.
 pub struct SymPattern {
-    pub n: usize,
-    pub col_ptr: Vec<usize>,
-    pub row_idx: Vec<usize>,
+    n: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
     diag: Vec<usize>,
 }
 
@@ -65,8 +72,31 @@ impl SymPattern {
         }
     }
 
+    /// The matrix dimension.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Stored entries (lower triangle and diagonal).
     pub fn nnz(&self) -> usize {
         self.row_idx.len()
+    }
+
+    /// faer's view of this pattern (the lower triangle).
+    fn symbolic(&self) -> SymbolicSparseColMatRef<'_, usize> {
+        // SAFETY: `SymPattern::new` builds n + 1 nondecreasing column
+        // pointers ending at row_idx.len(), with sorted, distinct row
+        // indices below n in each column; the fields are private and never
+        // written elsewhere (see the type's documentation).
+        unsafe {
+            SymbolicSparseColMatRef::new_unchecked(
+                self.n,
+                self.n,
+                &self.col_ptr,
+                None,
+                &self.row_idx,
+            )
+        }
     }
 
     /// Position of entry (i, j) (either triangle) in the values array.
@@ -82,6 +112,7 @@ impl SymPattern {
             .expect("entry in pattern")
     }
 
+    /// Position of diagonal entry (j, j) in the values array.
     pub fn diag_slot(&self, j: usize) -> usize {
         self.diag[j]
     }
@@ -138,6 +169,8 @@ pub enum LinError {
         "the iterative solver did not converge ({iters} iterations, relative residual {resid:.2e})"
     )]
     NoConvergence { iters: usize, resid: f64 },
+    #[error("the linear solver holds no factorisation to solve with")]
+    NotFactored,
 }
 
 /// Counters for reports and benchmarks.
@@ -175,8 +208,10 @@ pub struct LinSolver {
     chol: Option<Chol>,
     lu: Option<Lu>,
     backend: Backend,
-    /// Whether the current factorisation is LU (after a failed Cholesky).
-    current: Backend,
+    /// The factorisation `solve` uses: `None` until `factor` succeeds, and
+    /// again after a failed `factor` or [`LinSolver::mark_unfactored`]; LU
+    /// where Cholesky or CG met a matrix they cannot take.
+    current: Option<Backend>,
     tree: TreePrecond,
     /// Factorisations since the forest was last chosen.
     tree_age: usize,
@@ -215,7 +250,7 @@ impl LinSolver {
             chol: None,
             lu: None,
             backend: Backend::Cholesky,
-            current: Backend::Cholesky,
+            current: None,
             tree: TreePrecond::default(),
             tree_age: 0,
             tree_base: None,
@@ -226,15 +261,11 @@ impl LinSolver {
         };
         if choice == BackendChoice::Iterative {
             s.backend = Backend::Cg;
-            s.current = Backend::Cg;
             return Ok(s);
         }
         let p = &s.pattern;
-        let sym = unsafe {
-            SymbolicSparseColMatRef::new_unchecked(p.n, p.n, &p.col_ptr, None, &p.row_idx)
-        };
         let symbolic = factorize_symbolic_cholesky(
-            sym,
+            p.symbolic(),
             Side::Lower,
             SymmetricOrdering::Amd,
             CholeskySymbolicParams::default(),
@@ -246,7 +277,6 @@ impl LinSolver {
             && (len as f64 > FILL_LIMIT * p.nnz() as f64 && len > FILL_MIN || len > FACTOR_LIMIT)
         {
             s.backend = Backend::Cg;
-            s.current = Backend::Cg;
             return Ok(s);
         }
         let factor_mem = MemBuffer::try_new(
@@ -275,9 +305,21 @@ impl LinSolver {
         self.backend != Backend::Cg
     }
 
-    /// The backend used by the last factorisation.
-    pub fn current_backend(&self) -> Backend {
+    /// The backend of the factorisation `solve` uses, if there is one.
+    pub fn current_backend(&self) -> Option<Backend> {
         self.current
+    }
+
+    /// Whether a factorisation is held for `solve`.
+    pub fn is_factored(&self) -> bool {
+        self.current.is_some()
+    }
+
+    /// Drops the factorisation (the caller's matrix changed): `solve`
+    /// fails until the next successful `factor`. The numeric data and the
+    /// symbolic analysis are kept for reuse.
+    pub fn mark_unfactored(&mut self) {
+        self.current = None;
     }
 
     fn build_lu(&mut self) -> Result<(), LinError> {
@@ -310,6 +352,9 @@ impl LinSolver {
             }
             col_ptr.push(row_idx.len());
         }
+        // SAFETY: col_ptr starts at 0 and grows by each column's length up
+        // to row_idx.len(); each column's rows are sorted above (distinct:
+        // the symmetric pattern has each (i, j) once) and below n.
         let sym = unsafe { SymbolicSparseColMatRef::new_unchecked(n, n, &col_ptr, None, &row_idx) };
         let symbolic = factorize_symbolic_lu(sym, LuSymbolicParams::default())
             .map_err(|e| LinError::Memory(format!("{e:?}")))?;
@@ -346,6 +391,8 @@ impl LinSolver {
             }
         }
         let mat = SparseColMatRef::new(
+            // SAFETY: the full pattern `build_lu` made (and checked the
+            // invariants of there); `Lu`'s fields are never written since.
             unsafe { SymbolicSparseColMatRef::new_unchecked(n, n, &lu.col_ptr, None, &lu.row_idx) },
             &lu.values,
         );
@@ -358,14 +405,16 @@ impl LinSolver {
                 Default::default(),
             )
             .map_err(|_| LinError::Singular { index: 0, n })?;
-        self.current = Backend::Lu;
+        self.current = Some(Backend::Lu);
         Ok(())
     }
 
     /// Numeric factorisation of the matrix with these lower-triangle values.
+    /// On failure no factorisation is held ([`LinSolver::is_factored`]).
     pub fn factor(&mut self, values: &[f64]) -> Result<(), LinError> {
         debug_assert_eq!(values.len(), self.pattern.nnz());
         self.stats.factorizations += 1;
+        self.current = None;
         if self.backend == Backend::Cg {
             self.cg_values.clear();
             self.cg_values.extend_from_slice(values);
@@ -383,18 +432,11 @@ impl LinSolver {
                 // Not a symmetric M-matrix (negative slopes): solve directly.
                 return self.factor_lu(values);
             }
-            self.current = Backend::Cg;
+            self.current = Some(Backend::Cg);
             return Ok(());
         }
-        let n = self.pattern.n;
         if let Some(ch) = self.chol.as_mut() {
-            let p = &*self.pattern;
-            let mat = SparseColMatRef::new(
-                unsafe {
-                    SymbolicSparseColMatRef::new_unchecked(n, n, &p.col_ptr, None, &p.row_idx)
-                },
-                values,
-            );
+            let mat = SparseColMatRef::new(self.pattern.symbolic(), values);
             let r = ch.symbolic.factorize_numeric_llt(
                 &mut ch.l_values,
                 mat,
@@ -405,7 +447,7 @@ impl LinSolver {
                 Default::default(),
             );
             if r.is_ok() {
-                self.current = Backend::Cholesky;
+                self.current = Some(Backend::Cholesky);
                 return Ok(());
             }
         }
@@ -416,7 +458,10 @@ impl LinSolver {
     pub fn solve(&mut self, rhs: &mut [f64]) -> Result<(), LinError> {
         self.stats.solves += 1;
         let n = self.pattern.n;
-        match self.current {
+        let Some(current) = self.current else {
+            return Err(LinError::NotFactored);
+        };
+        match current {
             Backend::Cholesky => {
                 let ch = self.chol.as_mut().expect("factored");
                 let llt = faer::sparse::linalg::cholesky::LltRef::new(&ch.symbolic, &ch.l_values);
@@ -429,6 +474,9 @@ impl LinSolver {
             }
             Backend::Lu => {
                 let lu = self.lu.as_mut().expect("factored");
+                // SAFETY (a safe function with a precondition): `current` is
+                // LU only after `factorize_numeric_lu` succeeded on
+                // `lu.numeric` with the matrix of `lu.symbolic`'s pattern.
                 let r = faer::sparse::linalg::lu::LuRef::new_unchecked(&lu.symbolic, &lu.numeric);
                 r.solve_in_place_with_conj(
                     Conj::No,
@@ -545,7 +593,6 @@ struct TreePrecond {
     // Buffers of the full build, kept between builds.
     col_of: Vec<u32>,
     keyed: Vec<(u64, u32)>,
-    uf: Vec<usize>,
     adj_start: Vec<usize>,
     fill: Vec<usize>,
     adj: Vec<(usize, usize)>,
@@ -629,24 +676,16 @@ impl TreePrecond {
         }
         self.keyed
             .sort_unstable_by_key(|&(w, q)| (std::cmp::Reverse(w), q));
-        fn find(p: &mut [usize], mut x: usize) -> usize {
-            while p[x] != x {
-                p[x] = p[p[x]];
-                x = p[x];
-            }
-            x
-        }
-        self.uf.clear();
-        self.uf.extend(0..n);
+        // Kruskal: an edge joins the forest when its ends are apart. Which
+        // root the union keeps does not change which edges are taken.
+        let mut uf = UnionFind::new(n);
         self.adj_start.clear();
         self.adj_start.resize(n + 1, 0);
         self.tree_slots.clear();
         for &(_, q) in &self.keyed {
             let q = q as usize;
             let (a, b) = (p.row_idx[q], self.col_of[q] as usize);
-            let (ra, rb) = (find(&mut self.uf, a), find(&mut self.uf, b));
-            if ra != rb {
-                self.uf[ra] = rb;
+            if uf.union(a, b) {
                 self.tree_slots.push(q);
                 self.adj_start[a + 1] += 1;
                 self.adj_start[b + 1] += 1;
@@ -773,7 +812,7 @@ mod tests {
         let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).cos()).collect();
         for v in [&v1, &v2, &v1] {
             s.factor(v).unwrap();
-            assert_eq!(s.current_backend(), Backend::Cg);
+            assert_eq!(s.current_backend(), Some(Backend::Cg));
             let before = s.stats.cg_iterations;
             let mut x = b.clone();
             s.solve(&mut x).unwrap();
@@ -783,6 +822,29 @@ mod tests {
         }
         // The second and third factorisations reused the forest.
         assert_eq!(s.tree_age, 3);
+    }
+
+    /// The solver says whether it holds a factorisation: not before the
+    /// first `factor` nor after `mark_unfactored`, and `solve` refuses then
+    /// instead of using stale factors.
+    #[test]
+    fn factorisation_state_is_tracked() {
+        let n = 6;
+        let (p, v) = laplacian_path(n, 1.0);
+        for choice in [BackendChoice::Direct, BackendChoice::Iterative] {
+            let mut s = LinSolver::new(p.clone(), choice).unwrap();
+            let mut x = vec![1.0; n];
+            assert!(!s.is_factored());
+            assert!(matches!(s.solve(&mut x), Err(LinError::NotFactored)));
+            s.factor(&v).unwrap();
+            assert!(s.is_factored());
+            s.solve(&mut x).unwrap();
+            s.mark_unfactored();
+            assert!(!s.is_factored() && s.current_backend().is_none());
+            assert!(matches!(s.solve(&mut x), Err(LinError::NotFactored)));
+            s.factor(&v).unwrap();
+            assert!(s.is_factored());
+        }
     }
 
     #[test]
@@ -806,7 +868,7 @@ mod tests {
         v[d] = -3.0;
         let mut s = LinSolver::new(p.clone(), BackendChoice::Direct).unwrap();
         s.factor(&v).unwrap();
-        assert_eq!(s.current_backend(), Backend::Lu);
+        assert_eq!(s.current_backend(), Some(Backend::Lu));
         let mut x = b.clone();
         s.solve(&mut x).unwrap();
         let err = residual(&p, &v, &x, &b);

@@ -244,7 +244,7 @@ impl Dc {
     pub fn set_zero(&mut self) {
         self.state.x.iter_mut().for_each(|v| *v = 0.0);
         self.state.vhat.iter_mut().for_each(|v| *v = 0.0);
-        self.work.factored = false;
+        self.work.mark_unfactored();
     }
 
     /// Makes every v̂ equal to its node tension.
@@ -845,7 +845,7 @@ impl Dc {
             &none,
             &mut self.work,
         );
-        let mut ok_tangent = !degenerate && self.work.factored && self.reuse_ok;
+        let mut ok_tangent = !degenerate && self.work.is_factored() && self.reuse_ok;
         if !degenerate && !ok_tangent {
             ok_tangent =
                 crate::newton::factor(&self.sys, &none, self.tol.gmin.max(1e-300), &mut self.work)

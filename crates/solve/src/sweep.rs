@@ -279,7 +279,7 @@ fn natural(
             // (cocontent Newton converges from anywhere on monotone networks).
             dc.state = good.clone();
             dc.sys.set_param(spec.param, target);
-            dc.work.factored = false;
+            dc.work.mark_unfactored();
             match dc.solve() {
                 Ok(s) => {
                     iters += s.iterations;
@@ -293,7 +293,7 @@ fn natural(
                     // Approach the target in halved steps.
                     dc.state = good.clone();
                     dc.sys.set_param(spec.param, from);
-                    dc.work.factored = false;
+                    dc.work.mark_unfactored();
                     let (r2, it2) = approach(dc, spec.param, from, target, 0);
                     iters += it2;
                     rep = r2;
@@ -369,7 +369,7 @@ fn approach(dc: &mut Dc, p: SweepParam, from: f64, to: f64, depth: usize) -> (Re
         }
         dc.state = save;
         dc.sys.set_param(p, from);
-        dc.work.factored = false;
+        dc.work.mark_unfactored();
         let (r2, i2) = approach(dc, p, from, mid, depth + 1);
         iters += i2;
         if !r2.converged {
@@ -384,7 +384,7 @@ fn approach(dc: &mut Dc, p: SweepParam, from: f64, to: f64, depth: usize) -> (Re
     }
     dc.state = save;
     dc.sys.set_param(p, mid);
-    dc.work.factored = false;
+    dc.work.mark_unfactored();
     let (r2, i2) = approach(dc, p, mid, to, depth + 1);
     (r2, iters + i2)
 }
@@ -578,7 +578,7 @@ fn arclength(
             dc.state.x.copy_from_slice(&x0);
             dc.sys.set_param(p, p0);
             dc.resync();
-            dc.work.factored = false;
+            dc.work.mark_unfactored();
             let r = dc.continue_to(p, g, dc.tol.itl.max(20));
             let mut it = r.iterations;
             let mut ok = r.converged && dc.check_state().ok();
@@ -586,7 +586,7 @@ fn arclength(
                 dc.state.x.copy_from_slice(&x0);
                 dc.sys.set_param(p, g);
                 dc.resync();
-                dc.work.factored = false;
+                dc.work.mark_unfactored();
                 if let Ok(sol) = dc.solve() {
                     it += sol.iterations;
                     ok = true;
