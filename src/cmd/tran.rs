@@ -11,7 +11,7 @@ use sncircuit_analysis::{clusters, Cluster};
 use sncircuit_model::family::num;
 use sncircuit_model::{Analysis, Circuit};
 use sncircuit_solve::tran::{
-    transient_observed, Sample, Stop, TranError, TranResult, TranSpec, TranStats,
+    transient_observed, ChargeBalance, Sample, Stop, TranError, TranResult, TranSpec, TranStats,
 };
 use std::fmt::Write as _;
 use std::ops::ControlFlow;
@@ -407,21 +407,8 @@ fn summarize(
 ) -> (String, String) {
     let tol = c.options.cluster_tol;
     let cl: Vec<Cluster> = clusters(&r.final_potentials, tol);
-    let scale = r
-        .final_potentials
-        .iter()
-        .fold(0.0f64, |m, v| m.max(v.abs()));
-    let steady = match a.steady {
-        Some(t) => r.final_rate < t,
-        None => r.final_rate <= 1e-6 * (1.0 + scale),
-    };
-    let drift = r.charge_drift(c);
-    // Σ C·y is invariant only when nothing connects to ground.
-    let conserved = c.vsources.is_empty()
-        && c.isources.is_empty()
-        && c.edges
-            .iter()
-            .all(|e| e.a != sncircuit_model::Term::Ground && e.b != sncircuit_model::Term::Ground);
+    let steady = r.steady_state(a.steady);
+    let ChargeBalance { drift, conserved } = r.charge_balance(c);
     let mut s = String::new();
     let _ = writeln!(
         s,

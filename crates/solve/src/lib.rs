@@ -15,6 +15,7 @@
 
 pub mod feasible;
 pub mod graph;
+mod interp;
 pub mod linsys;
 pub mod newton;
 pub mod op;

@@ -352,9 +352,9 @@ fn push_history(hist: &mut Vec<(f64, Vec<f64>, Vec<f64>)>, value: f64, dc: &Dc) 
 /// solution is smooth in the parameter, against O(h²) for the tangent).
 fn extrapolate(hist: &[(f64, Vec<f64>, Vec<f64>)], at: f64, x: &mut [f64], i: &mut [f64]) {
     let xs: Vec<(f64, &[f64])> = hist.iter().map(|h| (h.0, h.1.as_slice())).collect();
-    crate::tran::interpolate(&xs, at, x);
+    crate::interp::interpolate(&xs, at, x);
     let is: Vec<(f64, &[f64])> = hist.iter().map(|h| (h.0, h.2.as_slice())).collect();
-    crate::tran::interpolate(&is, at, i);
+    crate::interp::interpolate(&is, at, i);
 }
 
 /// Reaches `to` from a converged point at `from` by halving the step.

@@ -1,0 +1,401 @@
+//! Transient simulation of the RC network C·ẏ = −E·ψ(Eᵀy) + sources.
+//!
+//! Variable-step BDF2 (SPICE's Gear-2) started with backward Euler. Each step
+//! solves the discretised nodal equations with the hybrid Newton iteration
+//! (power-law edges in current-controlled form), reusing the symbolic
+//! factorisation. The local truncation error is estimated by the Milne
+//! device — the difference between the polynomial predictor and the
+//! corrector, scaled by the ratio of their error constants for the actual
+//! step sizes — and held below `trtol·(reltol·|y| + vntol)` per node. Outputs
+//! on the requested grid are interpolated with the step's quadratic.
+//!
+//! Because every edge current leaves one node and enters another, 1ᵀ·KCL = 0
+//! and BDF conserves Σ C_i y_i exactly (the predictor is a combination of
+//! past states with weights summing to one, and each Newton step solves the
+//! linear part exactly), so the charge drift is at rounding level: a free,
+//! sharp check on the integrator.
+//!
+//! One job per submodule, in the order a step uses them (after ngspice's
+//! nicomcof.c, nipred.c, niiter.c and cktterr.c):
+//! - `control`: the step controller (size and order, PI control, the
+//!   Newton, truncation-error and energy rejections, the minimum step,
+//!   corners, the step budget);
+//! - `bdf`: the variable-step BDF coefficients and error constants;
+//! - `predictor`: the polynomial extrapolation of the history;
+//! - `corrector`: the discretised equations and their Newton solve with the
+//!   cocontent fallback (and what to blame when it fails);
+//! - `lte`: the truncation-error estimate (Milne device);
+//! - `energy`: the Lyapunov-function test that sends BDF2 steps back to
+//!   backward Euler;
+//! - `sampler`: interpolation onto the output grid, and where rows go;
+//! - `history`, `sources`, `companion`: the ring of accepted points, the
+//!   waveforms, the floating capacitors' companion edges;
+//! - `result`, `error`: what a run returns (with the steady-state and
+//!   charge checks) and how it fails.
+
+mod bdf;
+mod companion;
+mod control;
+mod corrector;
+mod energy;
+mod error;
+mod history;
+mod lte;
+mod predictor;
+mod result;
+mod sampler;
+mod sources;
+
+pub use control::default_max_steps;
+pub use error::{Partial, TranError};
+pub use result::{conserves_charge, ChargeBalance, Stop, TranResult, TranStats};
+
+use crate::linsys::{BackendChoice, LinSolver};
+use crate::newton::{Edges, State, Tol, Work};
+use crate::system::System;
+use bdf::Bdf;
+use companion::FloatingCaps;
+use control::StepControl;
+use corrector::{Blame, Corrector};
+use energy::{energy, EnergyGuard};
+use error::{node_of_var, Cause};
+use history::History;
+use result::{diverging, SteadyWatch};
+use sampler::Sampler;
+use sncircuit_model::Circuit;
+use sources::Sources;
+
+/// What to simulate.
+#[derive(Debug, Clone)]
+pub struct TranSpec {
+    pub tstart: f64,
+    pub tstop: f64,
+    /// Output interval.
+    pub tstep: f64,
+    /// Largest internal step (default: the smaller of tstep and (tstop − tstart)/50, as SPICE).
+    pub tmax: Option<f64>,
+    /// Initial potential of every node.
+    pub initial: Vec<f64>,
+    /// Nodes to record.
+    pub record: Vec<usize>,
+    /// Record every accepted step instead of the output grid.
+    pub every_step: bool,
+    /// Stop when ‖ẏ‖∞ stays below this for the last steps.
+    pub steady: Option<f64>,
+}
+
+/// One output sample, as passed to the observer of [`transient_observed`].
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
+    pub time: f64,
+    /// The recorded potentials (`TranSpec::record`, in that order).
+    pub row: &'a [f64],
+    pub tstart: f64,
+    pub tstop: f64,
+}
+
+/// The observer of [`transient_observed`]: called at every output sample;
+/// `Break` stops the run (`Stop::Interrupted`).
+pub type Observer<'o> = &'o mut dyn FnMut(Sample<'_>) -> std::ops::ControlFlow<()>;
+
+/// Runs a transient.
+pub fn transient(
+    c: &Circuit,
+    spec: &TranSpec,
+    backend: BackendChoice,
+) -> Result<TranResult, TranError> {
+    transient_observed(c, spec, backend, None)
+}
+
+/// Runs a transient, handing each output sample to `observe` (when given)
+/// instead of keeping it: `TranResult::times`/`rows` then stay empty. Used
+/// to stream rows to a file, draw progress, and stop on Ctrl-C.
+pub fn transient_observed(
+    c: &Circuit,
+    spec: &TranSpec,
+    backend: BackendChoice,
+    observe: Option<Observer<'_>>,
+) -> Result<TranResult, TranError> {
+    let (with_caps, mut caps) = match FloatingCaps::attach(c, spec.tstep) {
+        Some((t, f)) => (Some(t), Some(f)),
+        None => (None, None),
+    };
+    let c: &Circuit = with_caps.as_ref().unwrap_or(c);
+    let mut sys = System::new_transient(c)?;
+    // Time-dependent sources: values at t = 0 (SPICE starts a transient
+    // from the waveforms' initial values, not their DC values).
+    let sources = Sources::new(c, spec);
+    sources.set(&mut sys, 0.0);
+    let o = &c.options;
+    let tol = Tol {
+        reltol: o.reltol,
+        abstol: o.abstol,
+        vntol: o.vntol,
+        gmin: 0.0,
+        itl: o.itl4.max(1),
+    };
+    let edges = Edges::new(c, &tol);
+    let lin = LinSolver::new(sys.pattern.clone(), backend)?;
+    let mut w = Work::new(&sys, lin);
+    let (n, nn) = (sys.nvar, sys.nnodes);
+    let mut st = State {
+        x: sys.unknowns_from(&spec.initial),
+        vhat: vec![0.0; sys.nedges()],
+    };
+    let mut ctl = StepControl::new(spec, o);
+    let mut y = vec![0.0; nn];
+    sys.potentials(&st.x, &mut y);
+    sys.tensions(&y, &mut st.vhat);
+    let charge = |y: &[f64]| -> f64 {
+        c.nodes
+            .iter()
+            .zip(y)
+            .map(|(nd, v)| nd.capacitance * v)
+            .sum()
+    };
+    let charge_initial = charge(&y);
+    let mut hist = History::new(0.0, &st.x);
+    let mut sampler = Sampler::new(spec, observe, n, nn, &y);
+    let mut corr = Corrector::new(&sys, &tol, &st, sources.voltage);
+    let mut stats = TranStats::new();
+    let mut steady = SteadyWatch::new(spec.steady);
+    let mut t = 0.0f64;
+    let mut stop = Stop::Completed;
+    let mut last_rate = f64::INFINITY;
+    let mut xpred = vec![0.0; n];
+    let f0 = w.lin.stats.factorizations;
+    let mut vbuf = vec![0.0; sys.nedges()];
+    let mut guard = EnergyGuard::new(energy(&sys, &edges, &y, &mut vbuf));
+    // `y` now holds the potentials of the step being tried.
+    while t < spec.tstop * (1.0 - 1e-12) {
+        let attempts = (stats.accepted + stats.rejected) as u64;
+        if let Err(reason) = ctl.budget(attempts, t) {
+            return Err(TranError::StepLimit {
+                time: t,
+                step: ctl.h,
+                steps: attempts,
+                limit: ctl.max_steps(),
+                reason,
+                detail: ctl.cause.map(|k| k.render(c, &sys)).unwrap_or_default(),
+                partial: sampler.take_partial(),
+            });
+        }
+        let plan = ctl.plan(t, &sources);
+        let (h, order) = (ctl.h, ctl.order(hist.len()));
+        let bdf = Bdf::new(order, h, hist.h1());
+        predictor::predict(&hist, order, t + h, &mut xpred);
+        corr.stamp(&mut sys, &sources, caps.as_mut(), &hist, &bdf, h, t + h);
+        corr.begin(&sys, &mut st, &xpred);
+        let r = corr.solve(&sys, &edges, &mut st, &tol, &mut w, &mut stats);
+        if !r.converged {
+            corr.restore(&mut st);
+            stats.rejected += 1;
+            log::debug!("reject newton at t={t:.6} h={h:.3e}");
+            let blame = Blame::of(&sys, &r, &w);
+            if ctl.reject_newton(Cause::Newton(blame)) {
+                return Err(TranError::StepTooSmall {
+                    time: t,
+                    step: ctl.h,
+                    detail: blame.render(c, &sys),
+                    partial: sampler.take_partial(),
+                });
+            }
+            continue;
+        }
+        ctl.converged();
+        let step = lte::Step {
+            bdf: &bdf,
+            h,
+            hist: &hist,
+            after_break: ctl.after_break,
+        };
+        let lte = lte::estimate(&step, corr.cap(), &st.x, &xpred, &tol, o.trtol);
+        log::debug!(
+            "lte t={t:.6} h={h:.3e} q={:.3} var={} x={:.6e} xn={:.6e} pred={:.6e} it={}",
+            lte.q,
+            lte.var,
+            st.x[lte.var],
+            hist.back(0).1[lte.var],
+            xpred[lte.var],
+            r.iterations
+        );
+        // First step: no predictor information yet; accept and grow carefully.
+        let q = if hist.len() < 2 {
+            lte.q.min(0.5)
+        } else {
+            lte.q
+        };
+        if q > 1.0 {
+            corr.restore(&mut st);
+            stats.rejected += 1;
+            log::debug!("reject lte at t={t:.6} h={h:.3e}");
+            if ctl.reject_truncation(q, order, lte.var) {
+                return Err(TranError::StepTooSmall {
+                    time: t,
+                    step: ctl.h,
+                    detail: format!(
+                        "; the truncation error cannot be met at {}",
+                        node_of_var(c, &sys, lte.var)
+                    ),
+                    partial: sampler.take_partial(),
+                });
+            }
+            continue;
+        }
+        sys.potentials(&st.x, &mut y);
+        let l_new = energy(&sys, &edges, &y, &mut vbuf);
+        // (Time-dependent sources and floating capacitors put energy in: no
+        // such bound then.)
+        if order == 2 && !sources.timed() && caps.is_none() && guard.rises(l_new) {
+            corr.restore(&mut st);
+            stats.rejected += 1;
+            log::debug!("reject energy at t={t:.6} h={h:.3e}");
+            ctl.reject_energy();
+            continue;
+        }
+        ctl.accept();
+        guard.accept(l_new);
+        let t_new = t + h;
+        stats.accepted += 1;
+        stats.smallest_step = stats.smallest_step.min(h);
+        stats.largest_step = stats.largest_step.max(h);
+        let bound = c.options.divergence;
+        let diverged = y.iter().any(|v| !(v.abs() <= bound));
+        // Outputs inside (t, t_new] (up to the divergence bound).
+        let new = (t_new, st.x.as_slice());
+        sampler.step(&mut sys, &sources, &hist, order, new, &y, diverged, bound);
+        // ‖ẏ‖∞ over this step (the early steady-state stop), and reported
+        // as the difference quotient over the last (up to three) accepted
+        // steps, which is never larger than the largest of their rates:
+        // over the single step shortened to land on tstop, rounding-level
+        // motion of a settled network (finite-time edges keep it jittering
+        // at ~1e-9 V) would read as a large rate.
+        let ((t0, x0), xn) = (hist.get(0), hist.back(0).1);
+        let (mut rate, mut window): (f64, f64) = (0.0, 0.0);
+        for k in 0..n {
+            rate = rate.max((st.x[k] - xn[k]).abs() / h);
+            window = window.max((st.x[k] - x0[k]).abs() / (t_new - t0));
+        }
+        last_rate = window;
+        hist.push(t_new, &st.x);
+        t = t_new;
+        if sampler.broke {
+            stop = Stop::Interrupted { time: t };
+            break;
+        }
+        if let Some(nodes) = diverging(&y, bound) {
+            sampler.finish_at(t, &y);
+            stop = Stop::Diverged { time: t, nodes };
+            break;
+        }
+        if steady.settled(rate, || sources.next_break(t, ctl.brk_eps).is_some()) {
+            sampler.finish_at(t, &y);
+            stop = Stop::SteadyState { time: t };
+            break;
+        }
+        ctl.next(q, order);
+        if plan.at_break {
+            if hist.len() > 2 {
+                hist.drop_oldest();
+            }
+            ctl.restart_at_break(t, plan.h_uncut, &sources);
+        }
+    }
+    stats.factorizations = w.lin.stats.factorizations - f0;
+    sys.potentials(&st.x, &mut y);
+    Ok(TranResult {
+        times: sampler.times,
+        rows: sampler.rows,
+        final_time: t,
+        charge_final: charge(&y),
+        final_potentials: y,
+        final_rate: last_rate,
+        stop,
+        stats,
+        charge_initial,
+    })
+}
+
+#[cfg(test)]
+mod step_control_tests {
+    use super::*;
+
+    fn circuit(text: &str) -> Circuit {
+        let p = sncircuit_netlist::parse_str("test.cir", text, None);
+        let e = sncircuit_model::elaborate(&p);
+        assert!(!e.has_errors(), "{:?}", e.diagnostics);
+        e.circuit.unwrap()
+    }
+
+    fn spec(c: &Circuit, tstop: f64, y0: Vec<f64>) -> TranSpec {
+        TranSpec {
+            tstart: 0.0,
+            tstop,
+            tstep: tstop / 100.0,
+            tmax: None,
+            initial: y0,
+            record: (0..c.nodes.len()).collect(),
+            every_step: true,
+            steady: None,
+        }
+    }
+
+    /// `.options maxsteps=20` on a 1 Ω / 1 F discharge that needs ≥ 50
+    /// steps (tmax = tstop/50): the run stops after exactly 20 attempts, and
+    /// the partial rows it returns follow the closed form e^(−t) within 2e-2
+    /// (the error allowed per step is trtol·(reltol·|y| + vntol) ≈ 7e-3).
+    #[test]
+    fn maxsteps_stops_with_the_rows_so_far() {
+        let c = circuit("rc\nR1 a 0 1\n.options maxsteps=20\n.end\n");
+        let e = transient(&c, &spec(&c, 10.0, vec![1.0]), Default::default()).unwrap_err();
+        let TranError::StepLimit {
+            steps,
+            limit,
+            partial,
+            time,
+            ..
+        } = e
+        else {
+            panic!("expected a step limit, got {e}");
+        };
+        assert_eq!((steps, limit), (20, 20));
+        assert!(time > 0.0 && time < 10.0, "{time}");
+        assert!(partial.times.len() >= 2 && partial.times.len() <= 21);
+        assert!(partial.times.windows(2).all(|w| w[0] < w[1]));
+        for (t, row) in partial.times.iter().zip(&partial.rows) {
+            assert!(
+                (row[0] - (-t).exp()).abs() < 2e-2,
+                "t = {t}: {} vs {}",
+                row[0],
+                (-t).exp()
+            );
+        }
+    }
+
+    /// The issue-15 deck whose Newton keeps failing: the step cycles between
+    /// 2e-9 and 4e-8 and never falls below delmin, so only the rate
+    /// projection ends it (before: it ran for ever). It must stop within the
+    /// first few thousand attempts and name a node and an edge.
+    #[test]
+    fn a_crawling_transient_is_stopped_by_the_rate_projection() {
+        let c = circuit(
+            "hang\n.model c1 chua(ga=1e12 gb=-0.5)\n.model w1 pwl (-1,-2) (0,0) (1,2)\n\
+             R4 a b c1\nR8 a b w1 m=2\nB1 a 0 I={tanh(V(a))+V(a)^3}\nI1 0 a 1m\n.end\n",
+        );
+        // From the DC operating point, as `sncircuit tran` starts.
+        let op = crate::op::operating_point(&c, Default::default()).expect("op");
+        let mut s = spec(&c, 1.0, op.potentials);
+        s.every_step = false;
+        let e = transient(&c, &s, Default::default()).unwrap_err();
+        let msg = e.to_string();
+        let TranError::StepLimit { steps, time, .. } = e else {
+            panic!("expected a step limit, got {msg}");
+        };
+        assert!(steps <= 10_000, "{msg}");
+        assert!(time < 1e-2, "{msg}");
+        assert!(
+            msg.contains("crawling") && msg.contains("edge there: `r4`"),
+            "{msg}"
+        );
+    }
+}
