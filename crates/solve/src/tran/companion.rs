@@ -4,7 +4,6 @@
 //! term.
 
 use super::bdf::Bdf;
-use super::history::History;
 use super::sources::Sources;
 use crate::system::System;
 use sncircuit_model::Circuit;
@@ -130,20 +129,21 @@ impl FloatingCaps {
         ))
     }
 
-    /// Sets the companions for the step to `t_new` from the potentials at
-    /// the history points (sources at those times), leaving the sources at
-    /// `t_new`.
+    /// Sets the companions for the step of size `h` to `t_new` with formula
+    /// `bdf` from the potentials at the history points `(tn, xn)` and
+    /// `(tprev, xprev)` that the formula weighs (sources at those times),
+    /// leaving the sources at `t_new`.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn update(
         &mut self,
         sys: &mut System,
         sources: &Sources,
-        hist: &History,
+        (tn, xn): (f64, &[f64]),
+        (tprev, xprev): (f64, &[f64]),
         bdf: &Bdf,
         h: f64,
         t_new: f64,
     ) {
-        let (tn, xn) = hist.back(0);
-        let (tprev, xprev) = bdf.previous(hist);
         sources.set(sys, tn);
         sys.potentials(xn, &mut self.yhist);
         sources.set(sys, tprev);

@@ -105,7 +105,7 @@ impl Corrector {
             sources.set(sys, t_new);
         }
         if let Some(caps) = caps {
-            caps.update(sys, sources, hist, bdf, h, t_new);
+            caps.update(sys, sources, (tn, xn), (tprev, xprev), bdf, h, t_new);
         }
     }
 
