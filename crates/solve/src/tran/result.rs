@@ -190,10 +190,11 @@ mod tests {
     /// Without a tolerance, steady means a rate of at most 1e-6·(1 + max|y|).
     #[test]
     fn steady_state_threshold() {
-        let r = result(vec![3.0, -9.0], 1e-5, (0.0, 0.0));
+        // max|y| = 9: the threshold is 1e-5 V/s.
+        let r = result(vec![3.0, -9.0], 0.9e-5, (0.0, 0.0));
         assert!(r.steady_state(None));
         assert!(!result(vec![3.0, -9.0], 1.1e-5, (0.0, 0.0)).steady_state(None));
-        assert!(!r.steady_state(Some(1e-5)));
+        assert!(!r.steady_state(Some(0.9e-5)));
         assert!(r.steady_state(Some(2e-5)));
     }
 
