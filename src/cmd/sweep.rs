@@ -9,12 +9,69 @@ use crate::raw::{Column, Format, Table, VarType};
 use sncircuit_model::family::num;
 use sncircuit_model::{Analysis, SourceKind};
 use sncircuit_solve::sweep::{
-    grid, sweep_observed, two_terminal, SweepPoint, SweepResult, SweepSpec,
+    grid, point_count, sweep_observed, two_terminal, GridError, SweepPoint, SweepResult, SweepSpec,
+    TerminalError,
 };
 use sncircuit_solve::system::SweepParam;
 use std::fmt::Write as _;
 use std::ops::ControlFlow;
 use std::path::Path;
+
+/// A grid error as the CLI says it: the step and the point count are the
+/// `--step` and `--points` options (a `.dc` card's step is reported as
+/// `--step` too).
+fn grid_message(e: &GridError) -> String {
+    match e {
+        GridError::NonFiniteBounds => e.to_string(),
+        GridError::BadStep { step } => format!("--step {} must be a positive number", num(*step)),
+        GridError::TooManySteps {
+            start,
+            stop,
+            step,
+            count,
+        } => format!(
+            "the sweep from {} to {} with --step {} would have {} points (limit 10^7); use a larger step",
+            num(*start),
+            num(*stop),
+            num(*step),
+            point_count(*count)
+        ),
+        GridError::StepBelowResolution { step, at } => format!(
+            "--step {} is below the resolution of a double at {}; use a larger step",
+            num(*step),
+            num(*at)
+        ),
+        GridError::NoPoints => "--points must be at least 1".into(),
+        GridError::TooManyPoints => "--points is limited to 10^7".into(),
+    }
+}
+
+/// A two-terminal error as the CLI says it, with a suggestion for a
+/// misspelt node and help on which option to fix.
+fn terminal_failure(c: &sncircuit_model::Circuit, e: &TerminalError) -> Failure {
+    let (msg, help) = match e {
+        TerminalError::NoEdge(_) => (
+            e.to_string(),
+            "--without takes edge names as listed by `sncircuit check --json`",
+        ),
+        TerminalError::NoNode(n) => {
+            let names: Vec<&str> = c.nodes.iter().map(|x| x.name.as_str()).collect();
+            let msg = match sncircuit_netlist::suggest(&n.to_ascii_lowercase(), &names) {
+                Some(s) => format!("{e} (did you mean `{s}`?)"),
+                None => e.to_string(),
+            };
+            (
+                msg,
+                "name two different nodes of the netlist (see `sncircuit check`)",
+            )
+        }
+        TerminalError::SameNode(..) => (
+            e.to_string(),
+            "name two different nodes of the netlist (see `sncircuit check`)",
+        ),
+    };
+    Failure::Input(format!("error: {msg}\n  = help: {help}\n"))
+}
 
 fn summary(r: &SweepResult, what: &str) -> String {
     let mut s = format!(
@@ -152,15 +209,9 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
     };
     super::apply_tolerances(&mut l.circuit.options, &a.tol)?;
     let values = grid(a.start, a.stop, a.points, a.step)
-        .map_err(|e| Failure::Usage(format!("error: {e}\n")))?;
-    let (c, src) = two_terminal(&l.circuit, &a.p, &a.q, &a.without).map_err(|e| {
-        let help = if e.starts_with("no edge") {
-            "--without takes edge names as listed by `sncircuit check --json`"
-        } else {
-            "name two different nodes of the netlist (see `sncircuit check`)"
-        };
-        Failure::Input(format!("error: {e}\n  = help: {help}\n"))
-    })?;
+        .map_err(|e| Failure::Usage(format!("error: {}\n", grid_message(&e))))?;
+    let (c, src) = two_terminal(&l.circuit, &a.p, &a.q, &a.without)
+        .map_err(|e| terminal_failure(&l.circuit, &e))?;
     let to_stdout =
         |p: &Option<std::path::PathBuf>| p.as_ref().is_none_or(|p| p.as_os_str() == "-");
     if a.model_file.as_ref().is_some_and(|f| f.as_os_str() == "-") && to_stdout(&a.output) {
@@ -455,7 +506,7 @@ pub fn run_dot_dc(path: &Path, output: Option<&Path>, tol: &Tolerances, quiet: b
         )));
     };
     let values = grid(start, stop, None, Some(step.abs()))
-        .map_err(|e| Failure::Input(format!("error: {e}\n")))?;
+        .map_err(|e| Failure::Input(format!("error: {}\n", grid_message(&e))))?;
     let param = match kind {
         SourceKind::Voltage => SweepParam::VSource(index),
         SourceKind::Current => SweepParam::ISource(index),

@@ -438,7 +438,8 @@ fn psi_bar(
     backend: BackendChoice,
 ) -> Result<Vec<(f64, f64)>, String> {
     let e = &c.edges[k];
-    let (cc, si) = two_terminal(c, c.term_name(e.a), c.term_name(e.b), without)?;
+    let (cc, si) =
+        two_terminal(c, c.term_name(e.a), c.term_name(e.b), without).map_err(|e| e.to_string())?;
     let spec = SweepSpec {
         param: SweepParam::VSource(si),
         values,
@@ -657,7 +658,7 @@ pub fn analyze(c: &Circuit, cfg: &Config) -> Result<Report, String> {
             if npts & 1 == 0 {
                 npts += 1;
             }
-            let values = grid(-n_range, n_range, Some(npts), None)?;
+            let values = grid(-n_range, n_range, Some(npts), None).map_err(|e| e.to_string())?;
             let keep: Vec<usize> = (0..edges.len())
                 .filter(|&k| edges[k].sign.is_strictly_positive())
                 .collect();

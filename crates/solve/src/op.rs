@@ -1,11 +1,20 @@
 //! DC operating points: Newton first, then a homotopy chain (gmin stepping,
 //! source stepping, pseudo-transient continuation), as ngspice does — but
 //! with the hybrid and cocontent Newton iterations of [`crate::newton`].
+//!
+//! [`Dc`] owns a DC problem (its system, edges and iterate) behind a small
+//! API. This module holds the problem, the strategy chain of [`Dc::solve`],
+//! the acceptance test and the failure report; the strategies themselves
+//! are in `homotopy` (one table), and the continuation steps the sweeps
+//! are made of in [`continuation`].
+
+pub mod continuation;
+mod homotopy;
+
+pub use continuation::{Form, Tangent};
 
 use crate::linsys::{BackendChoice, LinError, LinSolver, LinStats};
-use crate::newton::{
-    cocontent_newton, evaluate, hybrid, Edges, Extra, HybridOpts, Report, State, Tol, Work,
-};
+use crate::newton::{evaluate, hybrid, Edges, Extra, HybridOpts, Report, State, Tol, Work};
 use crate::system::{Pin, SweepParam, System, SystemError};
 use crate::verify::{self, DcState, Kcl, Topology};
 use sncircuit_model::Circuit;
@@ -18,14 +27,18 @@ pub enum Strategy {
     Newton,
     /// Cocontent Newton (global, monotone networks) then hybrid Newton.
     CocontentNewton,
+    /// A shunt conductance on every node, stepped down to nothing.
     GminStepping,
+    /// Every source ramped from zero to its value.
     SourceStepping,
+    /// Pseudo-time stepping with a capacitance on every unknown.
     PseudoTransient,
     /// Continuation from the previous sweep point.
     Continuation,
 }
 
 impl Strategy {
+    /// The strategy's name in messages and JSON.
     pub fn name(self) -> &'static str {
         match self {
             Strategy::Newton => "newton",
@@ -84,6 +97,7 @@ pub struct OpSolution {
     pub attempts: Vec<Attempt>,
 }
 
+/// Why a DC problem has no operating point (or could not be set up).
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum DcError {
     #[error("{0}")]
@@ -145,13 +159,15 @@ impl std::fmt::Display for Failure {
     }
 }
 
-/// A DC problem: the system, its edges and reusable state.
+/// A DC problem: the system, its edges and the iterate, with the strategy
+/// chain that solves it ([`Dc::solve`]) and the continuation steps that
+/// move it along a source parameter ([`continuation`]).
 pub struct Dc {
-    pub sys: System,
-    pub edges: Edges,
-    pub tol: Tol,
-    pub work: Work,
-    pub state: State,
+    sys: System,
+    edges: Edges,
+    tol: Tol,
+    work: Work,
+    state: State,
     /// Names for messages.
     node_names: Vec<String>,
     edge_names: Vec<String>,
@@ -168,6 +184,11 @@ pub struct Dc {
     topo: Topology,
     /// Set when a converged iterate failed the acceptance test.
     rejected: Option<Kcl>,
+    /// The current-controlled flags as built, while [`Form::VoltageControlled`]
+    /// is in force (set on the first switch).
+    mixed_cc: Option<Vec<bool>>,
+    /// ∂y/∂p of the last parameter tangent (one per node).
+    dy: Vec<f64>,
 }
 
 impl Dc {
@@ -184,6 +205,7 @@ impl Dc {
             x: vec![0.0; sys.nvar],
             vhat: vec![0.0; sys.nedges()],
         };
+        let dy = vec![0.0; sys.nnodes];
         Ok(Dc {
             sys,
             edges,
@@ -202,11 +224,102 @@ impl Dc {
             unbounded: None,
             topo: Topology::new(c),
             rejected: None,
+            mixed_cc: None,
+            dy,
         })
     }
 
+    /// The linear solver's counters (factorisations, solves).
     pub fn lin_stats(&self) -> LinStats {
         self.work.lin.stats
+    }
+
+    /// The tolerances in force.
+    pub fn tol(&self) -> &Tol {
+        &self.tol
+    }
+
+    /// Whether every edge is monotone: the operating point is then unique
+    /// for every source value, and cocontent Newton converges from anywhere.
+    pub fn all_monotone(&self) -> bool {
+        self.edges.all_monotone
+    }
+
+    /// The number of unknowns.
+    pub fn unknown_count(&self) -> usize {
+        self.sys.nvar
+    }
+
+    /// The number of edges.
+    pub fn edge_count(&self) -> usize {
+        self.sys.nedges()
+    }
+
+    /// The unknowns of the iterate.
+    pub fn unknowns(&self) -> &[f64] {
+        &self.state.x
+    }
+
+    /// Node potentials (V) of the last evaluation (after [`Dc::check_state`]
+    /// or a Newton run: at the current state).
+    pub fn potentials(&self) -> &[f64] {
+        &self.work.y
+    }
+
+    /// Edge flows (A) of the last evaluation.
+    pub fn flows(&self) -> &[f64] {
+        &self.work.i
+    }
+
+    /// The value of a source parameter.
+    pub fn param(&self, p: SweepParam) -> f64 {
+        self.sys.param(p)
+    }
+
+    /// Sets a source parameter (the state is kept).
+    pub fn set_param(&mut self, p: SweepParam, value: f64) {
+        self.sys.set_param(p, value);
+    }
+
+    /// The sweep response at the last evaluation: for a voltage source the
+    /// current it delivers out of its + terminal, for a current source the
+    /// voltage across it (+ minus −).
+    pub fn response(&self, p: SweepParam) -> f64 {
+        match p {
+            SweepParam::VSource(i) => self.sys.source_currents(&self.work.i)[i],
+            SweepParam::ISource(i) => {
+                let (a, b) = self.isrc_terms[i];
+                let pot = |t: Option<usize>| t.map(|k| self.work.y[k]).unwrap_or(0.0);
+                pot(a) - pot(b)
+            }
+        }
+    }
+
+    /// A copy of the iterate, to [`Dc::restore`] later.
+    pub fn snapshot(&self) -> State {
+        self.state.clone()
+    }
+
+    /// Restores a saved iterate at parameter value `value`; the next Newton
+    /// run factors afresh.
+    pub fn restore(&mut self, s: &State, p: SweepParam, value: f64) {
+        self.state.clone_from(s);
+        self.sys.set_param(p, value);
+        self.mark_unfactored();
+    }
+
+    /// Restores saved unknowns at parameter value `value`, with every v̂ at
+    /// its node tension ([`Dc::resync`]); the next Newton run factors afresh.
+    pub fn restore_unknowns(&mut self, x: &[f64], p: SweepParam, value: f64) {
+        self.state.x.copy_from_slice(x);
+        self.sys.set_param(p, value);
+        self.resync();
+        self.mark_unfactored();
+    }
+
+    /// Forgets the factorisation held by the linear solver.
+    fn mark_unfactored(&mut self) {
+        self.work.factored = false;
     }
 
     /// Sets the unknowns from node potentials (a guess); v̂ from tensions.
@@ -244,7 +357,7 @@ impl Dc {
     pub fn set_zero(&mut self) {
         self.state.x.iter_mut().for_each(|v| *v = 0.0);
         self.state.vhat.iter_mut().for_each(|v| *v = 0.0);
-        self.work.factored = false;
+        self.mark_unfactored();
     }
 
     /// Makes every v̂ equal to its node tension.
@@ -292,7 +405,7 @@ impl Dc {
         Ok(())
     }
 
-    /// One hybrid Newton run from the current state.
+    /// One hybrid Newton run from the current state with homotopy terms.
     fn run(&mut self, extra: &Extra, max_iter: usize) -> Report {
         let opts = HybridOpts {
             max_iter,
@@ -311,8 +424,16 @@ impl Dc {
         )
     }
 
+    /// One hybrid Newton run from the current state on the DC equations,
+    /// factoring afresh (at most `max_iter` iterations).
+    pub fn newton(&mut self, max_iter: usize) -> Report {
+        self.run(&Extra::default(), max_iter)
+    }
+
     /// Solves the operating point from the current state with the full
-    /// strategy chain.
+    /// strategy chain (the table in `op/homotopy.rs`), each strategy from the same start.
+    /// Every one of them ends in `accept`, the same acceptance test at the
+    /// state it returns.
     pub fn solve(&mut self) -> Result<OpSolution, DcError> {
         let pins = self.sys.pins.clone();
         self.check_injection(&pins)?;
@@ -326,28 +447,15 @@ impl Dc {
         let f0 = self.work.lin.stats.factorizations;
         let mut total_iters = 0;
         let mut last: Option<Report> = None;
-        // ngspice's chain, each strategy from the same start. Every one of
-        // them ends in `accept`, the same acceptance test at the state it
-        // returns.
-        let chain = [
-            if self.edges.all_monotone {
-                Strategy::CocontentNewton
-            } else {
-                Strategy::Newton
-            },
-            Strategy::GminStepping,
-            Strategy::SourceStepping,
-            Strategy::PseudoTransient,
-        ];
-        for (j, strategy) in chain.into_iter().enumerate() {
+        for (j, h) in self.chain().into_iter().enumerate() {
             if j > 0 {
                 self.state = start.clone();
             }
             let earlier = self.rejected.take();
-            let (r, it) = self.run_strategy(strategy);
+            let (r, it) = (h.run)(self);
             total_iters += it;
             let ok = self.accept(&r);
-            let mut a = attempt(strategy, &r, it);
+            let mut a = attempt(h.strategy, &r, it);
             match self.rejected {
                 Some(k) if !ok => {
                     // Report what the test found, not what the iteration claimed.
@@ -358,21 +466,27 @@ impl Dc {
             }
             attempts.push(a);
             if ok {
-                return Ok(self.solution(strategy, total_iters, f0, &r, attempts));
+                return Ok(self.solution(h.strategy, total_iters, f0, &r, attempts));
             }
             last = Some(match last {
                 None => r,
                 Some(l) => pick(l, r),
             });
         }
-        let last = last.unwrap_or_default();
+        Err(self.no_convergence(last.unwrap_or_default(), attempts))
+    }
+
+    /// The error when every strategy failed: a bottleneck that rules the
+    /// operating point out, potentials beyond `.options divergence`, a
+    /// rejected iterate, or plain failure.
+    fn no_convergence(&mut self, last: Report, attempts: Vec<Attempt>) -> DcError {
         let is = self.sys.isource_values();
         if let Some(b) =
             crate::feasible::bottleneck_in(&self.topo, &self.node_names, &self.edge_names, &is)
         {
             let mut f = self.failure(&last, attempts, &b.to_string());
             f.message = b.to_string();
-            return Err(DcError::NoConvergence(Box::new(f)));
+            return DcError::NoConvergence(Box::new(f));
         }
         let what = match self.unbounded {
             Some((n, v)) => format!(
@@ -391,43 +505,7 @@ impl Dc {
                 None => "no DC operating point found".to_string(),
             },
         };
-        Err(DcError::NoConvergence(Box::new(
-            self.failure(&last, attempts, &what),
-        )))
-    }
-
-    /// Runs one strategy of the chain from the current state; returns its
-    /// last report and the iterations it took.
-    fn run_strategy(&mut self, strategy: Strategy) -> (Report, usize) {
-        let itl = self.tol.itl.max(1);
-        match strategy {
-            Strategy::CocontentNewton | Strategy::Newton => {
-                let mut it = 0;
-                if strategy == Strategy::CocontentNewton {
-                    it += cocontent_newton(
-                        &self.sys,
-                        &self.edges,
-                        &mut self.state,
-                        &Extra::default(),
-                        &self.tol,
-                        itl,
-                        &mut self.work,
-                    )
-                    .iterations;
-                }
-                let r = self.run(&Extra::default(), itl);
-                it += r.iterations;
-                (r, it)
-            }
-            Strategy::GminStepping => self.gmin_stepping(),
-            Strategy::SourceStepping => self.source_stepping(),
-            Strategy::PseudoTransient => self.pseudo_transient(),
-            Strategy::Continuation => {
-                let r = self.polish(false, itl);
-                let it = r.iterations;
-                (r, it)
-            }
-        }
+        DcError::NoConvergence(Box::new(self.failure(&last, attempts, &what)))
     }
 
     /// A converged run is accepted only if its potentials are bounded and
@@ -551,148 +629,6 @@ impl Dc {
         }
     }
 
-    fn gmin_stepping(&mut self) -> (Report, usize) {
-        let mut iters = 0;
-        let mut shunt = 0.1 * self.edges.g_ref;
-        let floor = (self.tol.gmin * 1e-3).max(1e-15 * self.edges.g_ref);
-        let mut extra = Extra {
-            shunt,
-            ..Extra::default()
-        };
-        let mut factor = 10.0;
-        let mut good: Option<State> = None;
-        let mut last = Report::default();
-        for _ in 0..200 {
-            extra.shunt = shunt;
-            let r = self.run(&extra, self.tol.itl.max(20));
-            iters += r.iterations;
-            if r.converged {
-                good = Some(self.state.clone());
-                if shunt <= floor {
-                    break;
-                }
-                shunt /= factor;
-                if shunt < floor {
-                    shunt = floor;
-                }
-                factor = (factor * 2.0).min(1e3);
-            } else {
-                match &good {
-                    Some(g) => self.state = g.clone(),
-                    None => {
-                        // Start with a stronger shunt.
-                        shunt *= 100.0;
-                        if shunt > 1e6 * self.edges.g_ref {
-                            return (r, iters);
-                        }
-                        continue;
-                    }
-                }
-                factor = factor.sqrt();
-                if factor < 1.05 {
-                    return (r, iters);
-                }
-                shunt *= factor;
-            }
-            last = r;
-        }
-        let _ = last;
-        let r = self.run(&Extra::default(), self.tol.itl);
-        iters += r.iterations;
-        (r, iters)
-    }
-
-    fn source_stepping(&mut self) -> (Report, usize) {
-        let mut iters = 0;
-        let none = Extra::default();
-        let mut lam: f64 = 0.0;
-        let mut step: f64 = 0.1;
-        self.sys.source_scale = 0.0;
-        let r = self.run(&none, self.tol.itl);
-        iters += r.iterations;
-        if !r.converged {
-            self.sys.source_scale = 1.0;
-            return (r, iters);
-        }
-        let mut good = self.state.clone();
-        let mut last = r;
-        while lam < 1.0 {
-            let next = (lam + step).min(1.0);
-            self.sys.source_scale = next;
-            let r = self.run(&none, self.tol.itl.max(20));
-            iters += r.iterations;
-            if r.converged {
-                lam = next;
-                good = self.state.clone();
-                step = (step * 2.0).min(0.5);
-            } else {
-                self.state = good.clone();
-                step *= 0.25;
-                if step < 1e-6 {
-                    self.sys.source_scale = 1.0;
-                    return (r, iters);
-                }
-            }
-            last = r;
-        }
-        self.sys.source_scale = 1.0;
-        (last, iters)
-    }
-
-    fn pseudo_transient(&mut self) -> (Report, usize) {
-        let mut iters = 0;
-        let n = self.sys.nvar;
-        let cap: Vec<f64> = self
-            .sys
-            .cap
-            .iter()
-            .map(|c| if *c > 0.0 { *c } else { 1.0 })
-            .collect();
-        let mut h = 1e-3 * cap.iter().cloned().fold(1.0, f64::min) / self.edges.g_ref.max(1e-300);
-        let mut extra = Extra {
-            diag: vec![0.0; n],
-            rhs: vec![0.0; n],
-            shunt: 0.0,
-            floor_ratio: 1e-15 / self.tol.reltol,
-        };
-        let mut last = Report::default();
-        for _ in 0..2000 {
-            for k in 0..n {
-                extra.diag[k] = cap[k] / h;
-                extra.rhs[k] = cap[k] / h * self.state.x[k];
-            }
-            let before = self.state.clone();
-            let r = self.run(&extra, 10);
-            iters += r.iterations;
-            if r.converged {
-                h *= if r.iterations <= 3 { 4.0 } else { 1.5 };
-                // Try to finish when the pseudo step is long.
-                if h > 1e6 * cap.iter().cloned().fold(0.0, f64::max) / self.edges.g_ref.max(1e-300)
-                    || iters % 10 == 0
-                {
-                    let save = self.state.clone();
-                    let fr = self.run(&Extra::default(), 20);
-                    iters += fr.iterations;
-                    if fr.converged {
-                        return (fr, iters);
-                    }
-                    self.state = save;
-                }
-            } else {
-                self.state = before;
-                h *= 0.25;
-                if h < 1e-18 {
-                    return (r, iters);
-                }
-            }
-            last = r;
-        }
-        // Out of pseudo steps: the last converged run solved a pseudo-time
-        // step (with its capacitor terms), not the DC equations.
-        last.converged = false;
-        (last, iters)
-    }
-
     /// The solution at the current state (after a converged run).
     pub fn solution(
         &mut self,
@@ -728,166 +664,14 @@ impl Dc {
         }
     }
 
-    /// A continuation step from a polynomial predictor: `x` and `i` are the
-    /// unknowns and edge currents extrapolated from earlier points (free:
-    /// no linear solve). Current-controlled edges start at v̂ = ψ⁻¹(i): their
-    /// currents, not their tensions, are smooth in the parameter. The guess
-    /// is used when its merit beats the last solution's; otherwise this is
-    /// [`Dc::continue_to`] (tangent predictor).
-    pub fn continue_from(
-        &mut self,
-        p: SweepParam,
-        value: f64,
-        x: &[f64],
-        i: &[f64],
-        max_iter: usize,
-    ) -> Report {
-        let p0 = self.sys.param(p);
-        self.sys.set_param(p, value);
-        if self.zero_is_exact() {
-            self.sys.set_param(p, p0);
-            return self.continue_to(p, value, max_iter);
-        }
-        let old = self.state.clone();
-        let mo = self.merit_here();
-        self.state.x.copy_from_slice(x);
-        for k in 0..self.sys.nedges() {
-            if self.edges.cc[k] {
-                if let Some(vh) = self.edges.inverse(k, i[k]).filter(|v| v.is_finite()) {
-                    self.state.vhat[k] = vh;
-                }
-            }
-        }
-        let mg = self.merit_here();
-        log::debug!("extrapolated predictor: merit {mg:.3e} (last solution {mo:.3e})");
-        if !(mg < mo) {
-            self.state = old;
-            self.sys.set_param(p, p0);
-            return self.continue_to(p, value, max_iter);
-        }
-        self.polish(self.reuse_ok, max_iter)
-    }
-
-    /// The merit of the current state at the current parameter.
-    fn merit_here(&mut self) -> f64 {
-        crate::newton::merit_at(
-            &self.sys,
-            &self.edges,
-            &mut self.state,
-            &Extra::default(),
-            &self.tol,
-            &mut self.work,
-        )
-    }
-
-    /// Hybrid Newton from a predicted state (continuation); remembers whether
-    /// the factorisation is worth reusing at the next point.
-    fn polish(&mut self, reuse: bool, max_iter: usize) -> Report {
-        let r = hybrid(
-            &self.sys,
-            &self.edges,
-            &mut self.state,
-            &Extra::default(),
-            &self.tol,
-            HybridOpts {
-                max_iter: max_iter.max(1),
-                reuse,
-                min_iter: 1,
-                current_test: true,
-            },
-            &mut self.work,
-        );
-        self.reuse_ok = r.converged && r.iterations <= 3;
-        r
-    }
-
-    /// Continuation step: from the current (converged) state, move the
-    /// parameter to `value` with a tangent predictor and correct.
-    pub fn continue_to(&mut self, p: SweepParam, value: f64, max_iter: usize) -> Report {
-        let p0 = self.sys.param(p);
-        let none = Extra::default();
-        let opts = HybridOpts {
-            max_iter: max_iter.max(1),
-            reuse: self.reuse_ok,
-            min_iter: 1,
-            current_test: true,
+    /// A failure report at the current state for a continuation that
+    /// stopped: the residual is that of the last evaluation.
+    pub fn failure_here(&mut self, what: &str) -> Failure {
+        let r = Report {
+            residual_abs: self.work.r.iter().fold(0.0, |a, b| a.max(b.abs())),
+            ..Report::default()
         };
-        self.sys.set_param(p, value);
-        if self.zero_is_exact() {
-            self.set_zero();
-            let r = hybrid(
-                &self.sys,
-                &self.edges,
-                &mut self.state,
-                &none,
-                &self.tol,
-                HybridOpts {
-                    reuse: false,
-                    ..opts
-                },
-                &mut self.work,
-            );
-            self.reuse_ok = false;
-            return r;
-        }
-        self.sys.set_param(p, p0);
-        let dp = value - p0;
-        let old = self.state.clone();
-        // Tangent predictor: J t = −∂F/∂p with the slopes at the current state.
-        // At an exactly zero state (degenerate for power laws) the tangent is
-        // meaningless; start from the state itself.
-        let degenerate =
-            self.state.x.iter().all(|v| *v == 0.0) && self.state.vhat.iter().all(|v| *v == 0.0);
-        let _ = evaluate(
-            &self.sys,
-            &self.edges,
-            &mut self.state,
-            &none,
-            &mut self.work,
-        );
-        let mut ok_tangent = !degenerate && self.work.factored && self.reuse_ok;
-        if !degenerate && !ok_tangent {
-            ok_tangent =
-                crate::newton::factor(&self.sys, &none, self.tol.gmin.max(1e-300), &mut self.work)
-                    .is_ok();
-        }
-        if ok_tangent && dp != 0.0 {
-            let mut dy = vec![0.0; self.sys.nnodes];
-            self.sys.potentials_dparam(p, &mut dy);
-            let mut fp = vec![0.0; self.sys.nvar];
-            self.sys.residual_dparam(p, &self.work.g, &dy, &mut fp);
-            for v in fp.iter_mut() {
-                *v = -*v;
-            }
-            if self.work.lin.solve(&mut fp).is_ok() && fp.iter().all(|v| v.is_finite()) {
-                let mut dv = vec![0.0; self.sys.nedges()];
-                self.sys.tensions(&dy, &mut dv);
-                for k in 0..self.sys.nedges() {
-                    if self.edges.cc[k] {
-                        let dvk = dv[k] + self.sys.dtension(k, &fp);
-                        let i = self.work.i[k] + self.work.g[k] * dvk * dp;
-                        if let Some(vh) = self.edges.inverse(k, i) {
-                            self.state.vhat[k] = vh;
-                        }
-                    }
-                }
-                for k in 0..self.sys.nvar {
-                    self.state.x[k] += dp * fp[k];
-                }
-            }
-        }
-        self.sys.set_param(p, value);
-        // Keep the prediction only if it is a better start than the old state.
-        if ok_tangent {
-            let predicted = self.state.clone();
-            let mp = self.merit_here();
-            self.state = old.clone();
-            let mo = self.merit_here();
-            if mp <= mo {
-                self.state = predicted;
-            }
-        }
-        self.polish(ok_tangent, max_iter)
+        self.failure(&r, vec![], what)
     }
 }
 

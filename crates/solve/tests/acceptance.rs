@@ -133,12 +133,13 @@ fn random_signed_decks_are_solved_or_refused_never_wrong() {
 fn a_wrong_state_fails_the_acceptance_test() {
     let c = circuit("t\nR1 a b 2\nR2 b 0 1\nI1 0 a 1\n");
     let mut dc = Dc::new(&c, &[], Default::default()).unwrap();
-    dc.solve().unwrap();
+    let sol = dc.solve().unwrap();
     assert!(dc.check_state().ok());
     // Move node b by 1 mV: KCL at b breaks by ~1.5 mA against a
     // tolerance of 1e-3·1 A + 1e-12 A = 1 mA.
-    dc.state.x[1] += 1e-3;
-    dc.resync();
+    let mut y = sol.potentials.clone();
+    y[c.node("b").unwrap()] += 1e-3;
+    dc.set_guess(&y);
     let k = dc.check_state();
     assert!(!k.ok(), "{k:?}");
     assert!(
