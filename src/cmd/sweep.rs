@@ -9,8 +9,8 @@ use crate::raw::{Column, Format, Table, VarType};
 use sncircuit_model::family::num;
 use sncircuit_model::{Analysis, SourceKind};
 use sncircuit_solve::sweep::{
-    grid, point_count, sweep_observed, two_terminal, GridError, SweepPoint, SweepResult, SweepSpec,
-    TerminalError,
+    grid, point_count, sweep_observed, two_terminal, GridError, PwlError, SweepPoint, SweepResult,
+    SweepSpec, TerminalError,
 };
 use sncircuit_solve::system::SweepParam;
 use std::fmt::Write as _;
@@ -366,41 +366,39 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
     }
     let mut model_stdout: Option<String> = None;
     if let Some(name) = &a.emit_model {
-        if folded {
-            eprint!("{msg}");
-            // Nothing is written: the run asked for a model it cannot have.
-            return Err(Failure::NoConvergence(format!(
-                "error: --emit-model {name}: the sweep folds, so ψ̄ is not a function and no pwl model was written\n"
-            )));
-        }
-        let mut card = format!(
-            "* equivalent edge function between {} and {} of {} (sncircuit dc sweep, Algorithm 1)\n.model {name} pwl",
+        let comment = format!(
+            "equivalent edge function between {} and {} of {} (sncircuit dc sweep, Algorithm 1)",
             a.p,
             a.q,
-            netlist.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "the bundled section V network".into())
+            netlist
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_else(|| "the bundled section V network".into())
         );
-        let mut pts: Vec<(f64, f64)> = r.points.iter().map(|p| (p.value, p.response)).collect();
-        pts.sort_by(|x, y| x.0.total_cmp(&y.0));
-        pts.dedup_by(|x, y| x.0 == y.0);
-        for (k, (z, m)) in pts.iter().enumerate() {
-            if k % 4 == 0 {
-                card.push_str("\n+");
+        let model = match r.pwl_model(name, &comment) {
+            Ok(m) => m,
+            Err(PwlError::Folds { .. }) => {
+                eprint!("{msg}");
+                // Nothing is written: the run asked for a model it cannot have.
+                return Err(Failure::NoConvergence(format!(
+                    "error: --emit-model {name}: the sweep folds, so ψ̄ is not a function and no pwl model was written\n"
+                )));
             }
-            let _ = write!(card, " ({},{})", num(*z), num(*m));
-        }
-        card.push('\n');
+        };
         let file = model_path.clone().unwrap_or_default();
         if let Some(mut o) = model_out {
-            o.w().write_all(card.as_bytes()).map_err(|e| o.err(e))?;
+            o.w()
+                .write_all(model.card.as_bytes())
+                .map_err(|e| o.err(e))?;
             o.finish()?;
             let _ = writeln!(
                 msg,
                 "wrote .model {name} pwl ({} points) to {}",
-                pts.len(),
+                model.points,
                 file.display()
             );
         } else {
-            model_stdout = Some(card);
+            model_stdout = Some(model.card);
         }
     }
     write_points(

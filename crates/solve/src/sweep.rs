@@ -14,12 +14,15 @@
 //! are made of are [`crate::op::continuation`]'s.
 //!
 //! Also here: the sample values ([`grid`]), the circuit of Algorithm 1
-//! ([`two_terminal`]).
+//! ([`two_terminal`]) and the `.model pwl` card of a sweep
+//! ([`SweepResult::pwl_model`]).
 
 mod arclength;
 mod grid;
+mod pwl;
 
 pub use grid::{grid, point_count, GridError, MAX_POINTS};
+pub use pwl::{PwlError, PwlModel};
 
 use crate::linsys::BackendChoice;
 use crate::newton::Report;
