@@ -116,6 +116,30 @@ impl Dc {
         self.polish(self.reuse_ok, max_iter)
     }
 
+    /// Evaluates the current state on the DC equations (no homotopy terms);
+    /// an edge whose current is not finite shows in the residual.
+    fn evaluate_here(&mut self) {
+        let _ = evaluate(
+            &self.sys,
+            &self.edges,
+            &mut self.state,
+            &Extra::default(),
+            &mut self.work,
+        );
+    }
+
+    /// Factors the Jacobian of the last evaluation (with gmin on the
+    /// diagonal); false when it is singular.
+    fn factor_here(&mut self) -> bool {
+        factor(
+            &self.sys,
+            &Extra::default(),
+            self.tol.gmin.max(1e-300),
+            &mut self.work,
+        )
+        .is_ok()
+    }
+
     /// The merit of the current state at the current parameter.
     fn merit_here(&mut self) -> f64 {
         crate::newton::merit_at(
@@ -156,20 +180,7 @@ impl Dc {
         self.sys.set_param(p, value);
         if self.zero_is_exact() {
             self.set_zero();
-            let r = hybrid(
-                &self.sys,
-                &self.edges,
-                &mut self.state,
-                &Extra::default(),
-                &self.tol,
-                HybridOpts {
-                    max_iter: max_iter.max(1),
-                    reuse: false,
-                    min_iter: 1,
-                    current_test: true,
-                },
-                &mut self.work,
-            );
+            let r = self.polish(false, max_iter);
             self.reuse_ok = false;
             return r;
         }
@@ -196,20 +207,12 @@ impl Dc {
     /// Jacobian at this state): at an exactly zero state (degenerate for
     /// power laws) there is none and the state is left as it is.
     fn tangent_predictor(&mut self, p: SweepParam, dp: f64) -> bool {
-        let none = Extra::default();
         let degenerate =
             self.state.x.iter().all(|v| *v == 0.0) && self.state.vhat.iter().all(|v| *v == 0.0);
-        let _ = evaluate(
-            &self.sys,
-            &self.edges,
-            &mut self.state,
-            &none,
-            &mut self.work,
-        );
+        self.evaluate_here();
         let mut ok_tangent = !degenerate && self.work.factored && self.reuse_ok;
         if !degenerate && !ok_tangent {
-            ok_tangent =
-                factor(&self.sys, &none, self.tol.gmin.max(1e-300), &mut self.work).is_ok();
+            ok_tangent = self.factor_here();
         }
         if ok_tangent && dp != 0.0 {
             let mut fp = vec![0.0; self.sys.nvar];
@@ -244,15 +247,10 @@ impl Dc {
         prev: Option<&Tangent>,
         dir: f64,
     ) -> Option<Tangent> {
-        let none = Extra::default();
-        let _ = evaluate(
-            &self.sys,
-            &self.edges,
-            &mut self.state,
-            &none,
-            &mut self.work,
-        );
-        factor(&self.sys, &none, self.tol.gmin.max(1e-300), &mut self.work).ok()?;
+        self.evaluate_here();
+        if !self.factor_here() {
+            return None;
+        }
         let mut fp = vec![0.0; self.sys.nvar];
         if !self.param_tangent(p, &mut fp) {
             return None;
@@ -290,7 +288,6 @@ impl Dc {
         tau: &Tangent,
         ds: f64,
     ) -> (Option<f64>, usize) {
-        let none = Extra::default();
         let n = self.sys.nvar;
         for k in 0..n {
             self.state.x[k] = x0[k] + ds * tau.x[k];
@@ -302,13 +299,7 @@ impl Dc {
         let mut it = 0;
         for _ in 0..15 {
             it += 1;
-            let _ = evaluate(
-                &self.sys,
-                &self.edges,
-                &mut self.state,
-                &none,
-                &mut self.work,
-            );
+            self.evaluate_here();
             let nres: f64 = self
                 .state
                 .x
@@ -319,7 +310,7 @@ impl Dc {
                 .sum::<f64>()
                 + (pp - p0) * tau.p
                 - ds;
-            if factor(&self.sys, &none, self.tol.gmin.max(1e-300), &mut self.work).is_err() {
+            if !self.factor_here() {
                 break;
             }
             for (ak, rk) in a.iter_mut().zip(&self.work.r) {
@@ -355,13 +346,7 @@ impl Dc {
     /// Evaluates the current state and tests every residual against
     /// abstol + reltol·(its scale) + its rounding floor.
     fn residual_settled(&mut self) -> bool {
-        let _ = evaluate(
-            &self.sys,
-            &self.edges,
-            &mut self.state,
-            &Extra::default(),
-            &mut self.work,
-        );
+        self.evaluate_here();
         self.work
             .r
             .iter()
@@ -374,13 +359,7 @@ impl Dc {
     pub fn response_at(&mut self, p: SweepParam, mut x: Vec<f64>, value: f64) -> f64 {
         std::mem::swap(&mut self.state.x, &mut x);
         self.sys.set_param(p, value);
-        let _ = evaluate(
-            &self.sys,
-            &self.edges,
-            &mut self.state,
-            &Extra::default(),
-            &mut self.work,
-        );
+        self.evaluate_here();
         let r = self.response(p);
         std::mem::swap(&mut self.state.x, &mut x);
         r
