@@ -33,6 +33,7 @@
 
 use sncircuit_model::family::interval::Iv;
 use sncircuit_model::family::Family;
+use sncircuit_model::graph::{bfs_forest, Forest, UnionFind};
 use sncircuit_model::{Circuit, Term};
 
 /// Why a network (or a state) has no certificate.
@@ -159,56 +160,25 @@ impl<'c> Certifier<'c> {
         }
         let n = c.nodes.len();
         // Union-find over voltage sources.
-        let mut parent: Vec<usize> = (0..=n).collect();
-        fn find(p: &mut [usize], mut x: usize) -> usize {
-            while p[x] != x {
-                p[x] = p[p[x]];
-                x = p[x];
-            }
-            x
-        }
-        let mut adj: Vec<Vec<(usize, usize, bool)>> = vec![Vec::new(); n + 1];
-        for (s, src) in c.vsources.iter().enumerate() {
+        let mut sets = UnionFind::new(n + 1);
+        let mut ends = Vec::with_capacity(c.vsources.len());
+        for src in &c.vsources {
             let (a, b) = (node_of(src.pos, n), node_of(src.neg, n));
-            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-            if ra == rb {
+            if !sets.union(a, b) {
                 return Err(NoCertificate {
                     edge: None,
                     reason: format!("voltage source {} closes a loop of sources", src.name),
                 });
             }
-            parent[ra] = rb;
-            adj[a].push((b, s, true));
-            adj[b].push((a, s, false));
+            ends.push((a, b));
         }
         // Groups: BFS from ground, then from each unvisited node.
-        let mut group = vec![usize::MAX; n + 1];
-        let mut root = Vec::new();
-        let mut offsets: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n + 1];
-        let mut src_tree = Vec::new();
-        let order: Vec<usize> = std::iter::once(n).chain(0..n).collect();
-        for &r in &order {
-            if group[r] != usize::MAX {
-                continue;
-            }
-            let g = root.len();
-            root.push(r);
-            group[r] = g;
-            let mut queue = std::collections::VecDeque::from([r]);
-            while let Some(u) = queue.pop_front() {
-                for &(v, s, u_is_pos) in &adj[u] {
-                    if group[v] != usize::MAX {
-                        continue;
-                    }
-                    group[v] = g;
-                    let mut t = offsets[u].clone();
-                    t.push((s, if u_is_pos { -1.0 } else { 1.0 }));
-                    offsets[v] = t;
-                    src_tree.push((s, v, u, !u_is_pos));
-                    queue.push_back(v);
-                }
-            }
-        }
+        let Forest {
+            tree_of: group,
+            roots: root,
+            path: offsets,
+            edges: src_tree,
+        } = bfs_forest(n + 1, &ends, std::iter::once(n).chain(0..n));
         let edge_groups = c
             .edges
             .iter()
@@ -286,26 +256,18 @@ impl<'c> Certifier<'c> {
             .filter(|&k| self.edge_groups[k].0 != self.edge_groups[k].1)
             .collect();
         order.sort_by(|&a, &b| weight[b].total_cmp(&weight[a]).then(a.cmp(&b)));
-        let mut uf: Vec<usize> = (0..ng).collect();
-        fn find(p: &mut [usize], mut x: usize) -> usize {
-            while p[x] != x {
-                p[x] = p[p[x]];
-                x = p[x];
-            }
-            x
-        }
+        let mut uf = UnionFind::new(ng);
         let mut tree_adj: Vec<Vec<(usize, usize)>> = vec![Vec::new(); ng];
         let mut in_tree = vec![false; m];
         for &k in &order {
             let (a, b) = self.edge_groups[k];
-            let (ra, rb) = (find(&mut uf, a), find(&mut uf, b));
-            if ra != rb {
-                // Keep the ground group a root.
-                if rb == self.ground_group {
-                    uf[ra] = rb;
-                } else {
-                    uf[rb] = ra;
-                }
+            // Keep the ground group a root; otherwise a's root stays.
+            let (keep, other) = if uf.find(b) == self.ground_group {
+                (b, a)
+            } else {
+                (a, b)
+            };
+            if uf.union_keep(keep, other) {
                 in_tree[k] = true;
                 tree_adj[a].push((b, k));
                 tree_adj[b].push((a, k));
@@ -322,7 +284,7 @@ impl<'c> Certifier<'c> {
             inj[q] = inj[q].sub(Iv::pt(s.value));
         }
         // A floating component must receive no net injection, exactly.
-        let comp: Vec<usize> = (0..ng).map(|g| find(&mut uf, g)).collect();
+        let comp: Vec<usize> = (0..ng).map(|g| uf.find(g)).collect();
         // (Its root's KCL equation is then implied by the others.) The net
         // injection is summed in intervals: exact sums of floats stay points.
         let ground_comp = comp[self.ground_group];

@@ -19,6 +19,7 @@ pub mod theory;
 
 pub use theory::{analyze, Config, Report, VerdictKind};
 
+use sncircuit_model::graph::UnionFind;
 use sncircuit_model::Circuit;
 
 /// A group of nodes whose potentials agree within a tolerance.
@@ -102,14 +103,7 @@ pub struct SignedStructure {
 /// positive subgraph G_> (Corollary 2: agreement when G_> spans all nodes).
 pub fn signed_structure(c: &Circuit) -> SignedStructure {
     let n = c.nodes.len();
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn find(p: &mut [usize], mut x: usize) -> usize {
-        while p[x] != x {
-            p[x] = p[p[x]];
-            x = p[x];
-        }
-        x
-    }
+    let mut uf = UnionFind::new(n);
     let mut non_positive = Vec::new();
     let mut all_pos = true;
     let mut all_strict = true;
@@ -124,16 +118,12 @@ pub fn signed_structure(c: &Circuit) -> SignedStructure {
             continue;
         }
         if let (Some(a), Some(b)) = (e.a.node(), e.b.node()) {
-            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-            if ra != rb {
-                parent[ra.max(rb)] = ra.min(rb);
-            }
+            uf.union(a, b);
         }
     }
     let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
     for i in 0..n {
-        let r = find(&mut parent, i);
-        groups.entry(r).or_default().push(i);
+        groups.entry(uf.find(i)).or_default().push(i);
     }
     SignedStructure {
         positive_network: all_pos,

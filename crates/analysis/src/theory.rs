@@ -5,6 +5,7 @@
 
 use crate::bounds::{corollary3, printed_bounds};
 use crate::edge::{classify, fmt, EdgeReport, SignClass, ZeroPiece};
+use sncircuit_model::graph::blocks;
 use sncircuit_model::{Circuit, EdgeFunction, Family};
 use sncircuit_solve::linsys::BackendChoice;
 use sncircuit_solve::sweep::{grid, sweep, two_terminal, SweepSpec};
@@ -222,77 +223,6 @@ pub fn initial_state(c: &Circuit) -> (Vec<f64>, &'static str) {
             "no .ic: every node at 0 V"
         },
     )
-}
-
-/// Block (2-connected component) id of every edge, by an iterative
-/// Hopcroft–Tarjan search. Two edges lie on a common cycle iff they are in
-/// the same block. Ground is node `n_nodes`.
-pub fn blocks(n_nodes: usize, ends: &[(usize, usize)]) -> Vec<usize> {
-    let n = n_nodes + 1;
-    let mut adj: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
-    for (k, &(a, b)) in ends.iter().enumerate() {
-        adj[a].push((b, k));
-        if a != b {
-            adj[b].push((a, k));
-        }
-    }
-    const NONE: usize = usize::MAX;
-    let mut disc = vec![NONE; n];
-    let mut low = vec![0usize; n];
-    let mut block = vec![NONE; ends.len()];
-    let mut nblocks = 0;
-    let mut time = 0;
-    let mut estack: Vec<usize> = Vec::new();
-    for root in 0..n {
-        if disc[root] != NONE {
-            continue;
-        }
-        disc[root] = time;
-        low[root] = time;
-        time += 1;
-        // (node, edge to parent, next adjacency index)
-        let mut st: Vec<(usize, usize, usize)> = vec![(root, NONE, 0)];
-        while let Some(&mut (v, pe, ref mut it)) = st.last_mut() {
-            if *it < adj[v].len() {
-                let (w, k) = adj[v][*it];
-                *it += 1;
-                if k == pe {
-                    continue;
-                }
-                if w == v {
-                    // Self-loop: its own block.
-                    block[k] = nblocks;
-                    nblocks += 1;
-                    continue;
-                }
-                if disc[w] == NONE {
-                    estack.push(k);
-                    disc[w] = time;
-                    low[w] = time;
-                    time += 1;
-                    st.push((w, k, 0));
-                } else if disc[w] < disc[v] {
-                    estack.push(k);
-                    low[v] = low[v].min(disc[w]);
-                }
-            } else {
-                st.pop();
-                if let Some(&(u, _, _)) = st.last() {
-                    low[u] = low[u].min(low[v]);
-                    if low[v] >= disc[u] {
-                        while let Some(k) = estack.pop() {
-                            block[k] = nblocks;
-                            if k == pe {
-                                break;
-                            }
-                        }
-                        nblocks += 1;
-                    }
-                }
-            }
-        }
-    }
-    block
 }
 
 fn tidy(x: f64) -> f64 {
@@ -626,7 +556,8 @@ pub fn analyze(c: &Circuit, cfg: &Config) -> Result<Report, String> {
         .iter()
         .map(|e| (e.a.node().unwrap_or(nn), e.b.node().unwrap_or(nn)))
         .collect();
-    let blk = blocks(nn, &ends);
+    // Ground is vertex nn.
+    let blk = blocks(nn + 1, &ends, &[]).of_edge;
     let mut attackers = Vec::new();
     let mut hyp_fail: Option<String> = None;
     if paper_form && !hat.is_empty() {

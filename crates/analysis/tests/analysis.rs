@@ -6,7 +6,6 @@
 use sncircuit_analysis::bounds::{corollary3, printed_bounds};
 use sncircuit_analysis::edge::{classify, Method, SignClass, ZeroPiece};
 use sncircuit_analysis::simulate::{simulate, Outcome, SimConfig};
-use sncircuit_analysis::theory::blocks;
 use sncircuit_analysis::{analyze, Config, VerdictKind};
 use sncircuit_model::Circuit;
 
@@ -207,16 +206,6 @@ fn erratum_example1_pair_v2_v1() {
     let (lo, hi) = printed_bounds(&c, &h, v2, v1).unwrap();
     assert!(lo > hi, "printed formula [{lo}, {hi}] is empty");
     assert_eq!((lo, hi), (1.0, -1.0));
-}
-
-#[test]
-fn blocks_of_a_cycle_with_a_tail_and_parallel_edges() {
-    // 0-1-2-0 a triangle, 2-3 a bridge, 3-4 twice (parallel: one block).
-    let ends = [(0, 1), (1, 2), (2, 0), (2, 3), (3, 4), (4, 3)];
-    let b = blocks(5, &ends);
-    assert!(b[0] == b[1] && b[1] == b[2]);
-    assert!(b[3] != b[0] && b[3] != b[4]);
-    assert_eq!(b[4], b[5]);
 }
 
 // ---------------------------------------------------------------------------

@@ -264,15 +264,8 @@ impl Circuit {
     /// singleton components.
     pub fn components(&self) -> Vec<Component> {
         let n = self.nodes.len();
-        // Union-find with ground as index n.
-        let mut parent: Vec<usize> = (0..=n).collect();
-        fn find(p: &mut [usize], mut x: usize) -> usize {
-            while p[x] != x {
-                p[x] = p[p[x]];
-                x = p[x];
-            }
-            x
-        }
+        // Ground is vertex n.
+        let mut uf = crate::graph::UnionFind::new(n + 1);
         let idx = |t: Term| t.node().unwrap_or(n);
         let pairs = self
             .edges
@@ -280,16 +273,12 @@ impl Circuit {
             .map(|e| (e.a, e.b))
             .chain(self.vsources.iter().map(|s| (s.pos, s.neg)));
         for (a, b) in pairs {
-            let (ra, rb) = (find(&mut parent, idx(a)), find(&mut parent, idx(b)));
-            if ra != rb {
-                parent[ra.max(rb)] = ra.min(rb);
-            }
+            uf.union(idx(a), idx(b));
         }
-        let ground_root = find(&mut parent, n);
+        let ground_root = uf.find(n);
         let mut by_root: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
         for i in 0..n {
-            let r = find(&mut parent, i);
-            by_root.entry(r).or_default().push(i);
+            by_root.entry(uf.find(i)).or_default().push(i);
         }
         let mut out: Vec<Component> = by_root
             .into_iter()

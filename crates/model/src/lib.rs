@@ -7,6 +7,8 @@
 //! Edge families live in [`family`], one file each; expressions are compiled
 //! with exact (dual-number) slopes in [`expr`]. [`export`] writes a circuit
 //! back as an ngspice deck, [`gen`] writes the bundled and random netlists.
+//! [`graph`] holds the graph algorithms every crate above uses (union-find,
+//! biconnected blocks).
 //!
 //! ```
 //! let parsed = sncircuit_netlist::parse_str("t.cir", "t\n.model f power(w=3 alpha=0.4)\nR1 a b f\nR2 b 0 1k\n", None);
@@ -16,20 +18,13 @@
 //! assert_eq!(c.edges[0].func.eval(1.0), 3.0);
 //! ```
 
-// `Diagnostic` (about 160 bytes) is the error type of every check by design;
-// errors are rare and reported once, so boxing it would buy nothing.
-#![allow(clippy::result_large_err)]
-// `!(x > 0.0)` is deliberate throughout: it also rejects NaN.
-#![allow(clippy::neg_cmp_op_on_partial_ord)]
-// `usize::is_multiple_of` is newer than the workspace's rust-version (1.85).
-#![allow(clippy::manual_is_multiple_of)]
-
 pub mod circuit;
 pub mod elaborate;
 pub mod export;
 pub mod expr;
 pub mod family;
 pub mod gen;
+pub mod graph;
 pub mod measure;
 pub mod waveform;
 
