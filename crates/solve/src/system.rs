@@ -14,8 +14,9 @@
 //! edges minus the current injected by current sources, so the Jacobian is
 //! E·diag(ψ')·Eᵀ restricted to the unknowns: symmetric, Laplacian-patterned.
 
+use crate::graph::{bfs_forest, UnionFind};
 use crate::linsys::SymPattern;
-use sncircuit_model::{Circuit, Term};
+use sncircuit_model::{Circuit, Component, Term};
 use std::sync::Arc;
 
 /// The rounding floor's tension part is capped at this fraction of the
@@ -68,7 +69,7 @@ pub struct System {
     /// Per node: its unknown (None when fixed or pinned).
     pub node_var: Vec<Option<u32>>,
     /// Per node: offset terms (source index, sign) to its group root.
-    offset_terms: Vec<Vec<(u32, f64)>>,
+    offset_terms: Vec<Vec<(usize, f64)>>,
     /// Current values of the voltage sources.
     pub vsrc: Vec<f64>,
     /// Current values of the current sources.
@@ -83,7 +84,7 @@ pub struct System {
     pub pins: Vec<Pin>,
     /// Voltage-source trees: (source, child node, parent term, child is pos)
     /// in BFS order, used to recover source currents.
-    src_tree: Vec<(usize, usize, Option<usize>, bool)>,
+    src_tree: SourceTree,
     /// Scale on every source (source stepping).
     pub source_scale: f64,
     /// The relative KCL test's scale per unknown: max|current| at DC (the
@@ -117,6 +118,11 @@ impl System {
         Self::build(c, prefer_root, true, true)
     }
 
+    /// The steps: the hanging-block aliases (DC only), the voltage-source
+    /// groups ([`SourceGroups`]), the pinned references of floating
+    /// components ([`pinned_roots`]), one unknown per free group
+    /// ([`unknowns`]), then the sparsity pattern and the edge stamps
+    /// ([`stamps`]).
     fn build(
         c: &Circuit,
         prefer_root: &[usize],
@@ -129,37 +135,7 @@ impl System {
         } else {
             ((0..n).map(Some).collect(), 0)
         };
-        let pruned = |i: usize| alias[i] != Some(i);
-        let g = n; // ground index in union-find
-        let idx = |t: Term| t.node().unwrap_or(g);
-        // Voltage-source adjacency.
-        let mut parent: Vec<usize> = (0..=n).collect();
-        fn find(p: &mut [usize], mut x: usize) -> usize {
-            while p[x] != x {
-                p[x] = p[p[x]];
-                x = p[x];
-            }
-            x
-        }
-        let mut adj: Vec<Vec<(usize, usize, bool)>> = vec![Vec::new(); n + 1]; // (other, source, this is pos)
-        for (s, src) in c.vsources.iter().enumerate() {
-            let (a, b) = (idx(src.pos), idx(src.neg));
-            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-            if ra == rb {
-                // Report the loop: the sources already joining a and b, plus this one.
-                let names: Vec<String> = c
-                    .vsources
-                    .iter()
-                    .take(s + 1)
-                    .filter(|o| find(&mut parent.clone(), idx(o.pos)) == ra)
-                    .map(|o| o.name.clone())
-                    .collect();
-                return Err(SystemError::SourceLoop(names.join(", ")));
-            }
-            parent[ra] = rb;
-            adj[a].push((b, s, true));
-            adj[b].push((a, s, false));
-        }
+        let mut groups = SourceGroups::new(c, prefer_root)?;
         // Components through edges and sources, to find floating ones.
         let comps = c.components();
         let mut comp_of = vec![0usize; n];
@@ -168,108 +144,37 @@ impl System {
                 comp_of[i] = k;
             }
         }
-        // Roots: ground for grounded groups; otherwise a preferred node, else the smallest.
-        let mut root_of_set: std::collections::HashMap<usize, usize> =
-            std::collections::HashMap::new();
-        let ground_set = find(&mut parent, g);
-        root_of_set.insert(ground_set, g);
-        for &p in prefer_root {
-            let r = find(&mut parent, p);
-            root_of_set.entry(r).or_insert(p);
-        }
-        for i in 0..n {
-            let r = find(&mut parent, i);
-            root_of_set.entry(r).or_insert(i);
-        }
-        // BFS from each root over voltage sources.
-        let mut offset_terms: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n + 1];
-        let mut visited = vec![false; n + 1];
-        let mut src_tree = Vec::new();
-        let mut roots: Vec<usize> = root_of_set.values().copied().collect();
-        roots.sort();
-        for &r in &roots {
-            visited[r] = true;
-            let mut queue = std::collections::VecDeque::from([r]);
-            while let Some(u) = queue.pop_front() {
-                for &(v, s, u_is_pos) in &adj[u] {
-                    if visited[v] {
-                        continue;
-                    }
-                    visited[v] = true;
-                    // y(pos) − y(neg) = V_s. If u is pos: y(v) = y(u) − V; else y(v) = y(u) + V.
-                    let mut t = offset_terms[u].clone();
-                    t.push((s as u32, if u_is_pos { -1.0 } else { 1.0 }));
-                    offset_terms[v] = t;
-                    // child v; v is pos of s iff u is not.
-                    src_tree.push((s, v, (u != g).then_some(u), !u_is_pos));
-                    queue.push_back(v);
-                }
-            }
-        }
-        // Which groups get unknowns: not grounded, and not the pinned group of
-        // a floating component.
-        let mut pinned_root_of_comp: Vec<Option<usize>> = vec![None; comps.len()];
-        for (k, comp) in comps.iter().enumerate() {
-            if comp.grounded || !pin {
-                continue;
-            }
-            // Preferred reference inside this component.
-            let pref = prefer_root
-                .iter()
-                .copied()
-                .find(|&p| p < n && comp_of[p] == k)
-                .unwrap_or(comp.nodes[0]);
-            let pref = alias[pref].unwrap_or(pref);
-            let set = find(&mut parent, pref);
-            pinned_root_of_comp[k] = Some(root_of_set[&set]);
-        }
-        let mut var_of_root: std::collections::HashMap<usize, u32> =
-            std::collections::HashMap::new();
-        let mut node_var = vec![None; n];
-        let mut nvar = 0u32;
-        let mut pins = Vec::new();
-        for (k, comp) in comps.iter().enumerate() {
-            if let Some(r) = pinned_root_of_comp[k] {
-                pins.push(Pin {
+        let pinned = if pin {
+            pinned_roots(&comps, &comp_of, prefer_root, &alias, &mut groups)
+        } else {
+            vec![None; comps.len()]
+        };
+        let pins = comps
+            .iter()
+            .zip(&pinned)
+            .filter_map(|(comp, r)| {
+                r.map(|reference| Pin {
                     nodes: comp.nodes.clone(),
-                    reference: r,
-                });
-            }
-        }
-        for i in 0..n {
-            if pruned(i) {
-                continue;
-            }
-            let set = find(&mut parent, i);
-            let root = root_of_set[&set];
-            if root == g {
-                continue;
-            }
-            if pinned_root_of_comp[comp_of[i]] == Some(root) {
-                continue;
-            }
-            let v = *var_of_root.entry(root).or_insert_with(|| {
-                nvar += 1;
-                nvar - 1
-            });
-            node_var[i] = Some(v);
-        }
+                    reference,
+                })
+            })
+            .collect();
+        let (node_var, nvar) = unknowns(&alias, &comp_of, &pinned, &mut groups);
+        let SourceGroups {
+            mut offset_terms,
+            src_tree,
+            ..
+        } = groups;
         // Collapsed nodes follow the node they collapse onto.
         for i in 0..n {
-            if pruned(i) {
+            if alias[i] != Some(i) {
                 match alias[i] {
-                    Some(r) => {
-                        node_var[i] = node_var[r];
-                        offset_terms[i] = offset_terms[r].clone();
-                    }
-                    None => {
-                        node_var[i] = None;
-                        offset_terms[i].clear();
-                    }
+                    Some(r) => offset_terms[i] = offset_terms[r].clone(),
+                    None => offset_terms[i].clear(),
                 }
             }
         }
-        let nvar = nvar as usize;
+        offset_terms.truncate(n);
         let mut cap = vec![0.0; nvar];
         let mut group_size = vec![0.0; nvar];
         for i in 0..n {
@@ -278,49 +183,7 @@ impl System {
                 group_size[v as usize] += 1.0;
             }
         }
-        // Pattern and stamps.
-        let var = |t: Term| t.node().and_then(|i| node_var[i]);
-        let mut pairs = Vec::new();
-        for e in &c.edges {
-            if let (Some(a), Some(b)) = (var(e.a), var(e.b)) {
-                if a != b {
-                    pairs.push((a as usize, b as usize));
-                }
-            }
-        }
-        let pattern = Arc::new(SymPattern::new(nvar, &pairs));
-        let mut degree = vec![0u32; n];
-        let edges = c
-            .edges
-            .iter()
-            .map(|e| {
-                for t in [e.a, e.b] {
-                    if let Some(i) = t.node() {
-                        degree[i] += 1;
-                    }
-                }
-                let (va, vb) = (var(e.a), var(e.b));
-                let same = va.is_some() && va == vb;
-                EdgeStamp {
-                    va: if same { None } else { va },
-                    vb: if same { None } else { vb },
-                    na: e.a.node().map(|i| i as u32),
-                    nb: e.b.node().map(|i| i as u32),
-                    s_aa: va
-                        .filter(|_| !same)
-                        .map(|a| pattern.diag_slot(a as usize))
-                        .unwrap_or(usize::MAX),
-                    s_bb: vb
-                        .filter(|_| !same)
-                        .map(|b| pattern.diag_slot(b as usize))
-                        .unwrap_or(usize::MAX),
-                    s_ab: match (va, vb) {
-                        (Some(a), Some(b)) if a != b => pattern.slot(a as usize, b as usize),
-                        _ => usize::MAX,
-                    },
-                }
-            })
-            .collect();
+        let (pattern, edges, degree) = stamps(c, &node_var, nvar);
         let isrc_terms = c
             .isources
             .iter()
@@ -331,7 +194,6 @@ impl System {
                 )
             })
             .collect();
-        offset_terms.truncate(n);
         Ok(System {
             nvar,
             nnodes: n,
@@ -384,7 +246,7 @@ impl System {
                 None => 0.0,
             };
             for &(s, sg) in &self.offset_terms[i] {
-                v += sg * self.vsrc[s as usize] * self.source_scale;
+                v += sg * self.vsrc[s] * self.source_scale;
             }
             y[i] = v;
         }
@@ -400,7 +262,7 @@ impl System {
             let Some(k) = self.node_var[i] else { continue };
             let mut off = 0.0;
             for &(s, sg) in &self.offset_terms[i] {
-                off += sg * self.vsrc[s as usize] * self.source_scale;
+                off += sg * self.vsrc[s] * self.source_scale;
             }
             out[k as usize] += node_cap[i] * off;
         }
@@ -412,7 +274,7 @@ impl System {
             let mut v = 0.0;
             if let SweepParam::VSource(s0) = p {
                 for &(s, sg) in &self.offset_terms[i] {
-                    if s as usize == s0 {
+                    if s == s0 {
                         v += sg * self.source_scale;
                     }
                 }
@@ -673,4 +535,214 @@ impl System {
         }
         (start, edges)
     }
+}
+
+/// The voltage-source groups: nodes joined by voltage sources, each set
+/// with a root node (ground for the grounded one, else a preferred node,
+/// else its smallest) and every member's offset from that root. Ground is
+/// vertex `n`.
+struct SourceGroups {
+    /// The sets, over the nodes and ground.
+    sets: UnionFind,
+    /// The root node of each set, indexed by the set's union-find root
+    /// (`usize::MAX` at other indices).
+    root_of_set: Vec<usize>,
+    /// Per node (and ground): offset terms (source index, sign) to its
+    /// group root.
+    offset_terms: Vec<Vec<(usize, f64)>>,
+    /// The source tree, in BFS order.
+    src_tree: SourceTree,
+}
+
+/// Voltage-source trees: (source, child node, parent node or `None` for
+/// ground, child is pos), parents before children.
+type SourceTree = Vec<(usize, usize, Option<usize>, bool)>;
+
+impl SourceGroups {
+    fn new(c: &Circuit, prefer_root: &[usize]) -> Result<SourceGroups, SystemError> {
+        let n = c.nodes.len();
+        let g = n;
+        let (mut sets, ends) = Self::join(c)?;
+        let mut root_of_set = vec![usize::MAX; n + 1];
+        let ground_set = sets.find(g);
+        root_of_set[ground_set] = g;
+        for i in prefer_root.iter().copied().chain(0..n) {
+            let r = sets.find(i);
+            if root_of_set[r] == usize::MAX {
+                root_of_set[r] = i;
+            }
+        }
+        let mut roots: Vec<usize> = root_of_set
+            .iter()
+            .copied()
+            .filter(|&r| r != usize::MAX)
+            .collect();
+        roots.sort();
+        // y(pos) − y(neg) = V_s: each member's offset is its forest path.
+        let forest = bfs_forest(n + 1, &ends, roots);
+        let src_tree = forest
+            .edges
+            .iter()
+            .map(|&(s, child, parent, child_is_pos)| {
+                (s, child, (parent != g).then_some(parent), child_is_pos)
+            })
+            .collect();
+        Ok(SourceGroups {
+            sets,
+            root_of_set,
+            offset_terms: forest.path,
+            src_tree,
+        })
+    }
+
+    /// Joins the ends (pos, neg) of every voltage source; a source whose
+    /// ends are already joined closes a loop. Returns the sets and the
+    /// sources' ends.
+    fn join(c: &Circuit) -> Result<(UnionFind, Vec<(usize, usize)>), SystemError> {
+        let n = c.nodes.len();
+        let idx = |t: Term| t.node().unwrap_or(n);
+        let mut sets = UnionFind::new(n + 1);
+        let mut ends = Vec::with_capacity(c.vsources.len());
+        for (s, src) in c.vsources.iter().enumerate() {
+            let (a, b) = (idx(src.pos), idx(src.neg));
+            let ra = sets.find(a);
+            if !sets.union(a, b) {
+                // Report the loop: the sources already joining a and b, plus this one.
+                let names: Vec<String> = c
+                    .vsources
+                    .iter()
+                    .take(s + 1)
+                    .filter(|o| sets.find(idx(o.pos)) == ra)
+                    .map(|o| o.name.clone())
+                    .collect();
+                return Err(SystemError::SourceLoop(names.join(", ")));
+            }
+            ends.push((a, b));
+        }
+        Ok((sets, ends))
+    }
+
+    /// The root node of the group holding node `i` (ground: `n`).
+    fn root(&mut self, i: usize) -> usize {
+        let set = self.sets.find(i);
+        self.root_of_set[set]
+    }
+}
+
+/// The pinned reference of each floating component (`None` for grounded
+/// ones): the root of the group holding its preferred node (after
+/// collapse), else its first node.
+fn pinned_roots(
+    comps: &[Component],
+    comp_of: &[usize],
+    prefer_root: &[usize],
+    alias: &[Option<usize>],
+    groups: &mut SourceGroups,
+) -> Vec<Option<usize>> {
+    let n = comp_of.len();
+    comps
+        .iter()
+        .enumerate()
+        .map(|(k, comp)| {
+            if comp.grounded {
+                return None;
+            }
+            let pref = prefer_root
+                .iter()
+                .copied()
+                .find(|&p| p < n && comp_of[p] == k)
+                .unwrap_or(comp.nodes[0]);
+            let pref = alias[pref].unwrap_or(pref);
+            Some(groups.root(pref))
+        })
+        .collect()
+}
+
+/// One unknown per group that is neither grounded nor the pinned group of
+/// its component, numbered in node order; collapsed nodes take the unknown
+/// of the node they collapse onto (none when that is ground). Returns each
+/// node's unknown and the number of unknowns.
+fn unknowns(
+    alias: &[Option<usize>],
+    comp_of: &[usize],
+    pinned: &[Option<usize>],
+    groups: &mut SourceGroups,
+) -> (Vec<Option<u32>>, usize) {
+    let n = alias.len();
+    let g = n;
+    let mut var_of_root = vec![u32::MAX; n + 1];
+    let mut node_var = vec![None; n];
+    let mut nvar = 0u32;
+    for i in 0..n {
+        if alias[i] != Some(i) {
+            continue;
+        }
+        let root = groups.root(i);
+        if root == g || pinned[comp_of[i]] == Some(root) {
+            continue;
+        }
+        if var_of_root[root] == u32::MAX {
+            var_of_root[root] = nvar;
+            nvar += 1;
+        }
+        node_var[i] = Some(var_of_root[root]);
+    }
+    for i in 0..n {
+        if alias[i] != Some(i) {
+            node_var[i] = alias[i].and_then(|r| node_var[r]);
+        }
+    }
+    (node_var, nvar as usize)
+}
+
+/// The Jacobian's pattern over the unknowns, every edge's stamp slots, and
+/// the number of edges at each node.
+fn stamps(
+    c: &Circuit,
+    node_var: &[Option<u32>],
+    nvar: usize,
+) -> (Arc<SymPattern>, Vec<EdgeStamp>, Vec<u32>) {
+    let var = |t: Term| t.node().and_then(|i| node_var[i]);
+    let mut pairs = Vec::new();
+    for e in &c.edges {
+        if let (Some(a), Some(b)) = (var(e.a), var(e.b)) {
+            if a != b {
+                pairs.push((a as usize, b as usize));
+            }
+        }
+    }
+    let pattern = Arc::new(SymPattern::new(nvar, &pairs));
+    let mut degree = vec![0u32; node_var.len()];
+    let edges = c
+        .edges
+        .iter()
+        .map(|e| {
+            for t in [e.a, e.b] {
+                if let Some(i) = t.node() {
+                    degree[i] += 1;
+                }
+            }
+            let (va, vb) = (var(e.a), var(e.b));
+            let same = va.is_some() && va == vb;
+            EdgeStamp {
+                va: if same { None } else { va },
+                vb: if same { None } else { vb },
+                na: e.a.node().map(|i| i as u32),
+                nb: e.b.node().map(|i| i as u32),
+                s_aa: va
+                    .filter(|_| !same)
+                    .map(|a| pattern.diag_slot(a as usize))
+                    .unwrap_or(usize::MAX),
+                s_bb: vb
+                    .filter(|_| !same)
+                    .map(|b| pattern.diag_slot(b as usize))
+                    .unwrap_or(usize::MAX),
+                s_ab: match (va, vb) {
+                    (Some(a), Some(b)) if a != b => pattern.slot(a as usize, b as usize),
+                    _ => usize::MAX,
+                },
+            }
+        })
+        .collect();
+    (pattern, edges, degree)
 }
