@@ -10,8 +10,9 @@
 
 mod common;
 
+use common::oracle::*;
 use common::*;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use std::fmt::Write as _;
@@ -192,18 +193,7 @@ fn parallel_combination_contains_the_sum_of_the_edges() {
 /// extra edges, resistances in [0.1, 10].
 fn random_linear(n: usize, extra: usize, seed: u64) -> (String, Vec<(usize, usize, f64)>) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut edges = Vec::new();
-    for k in 1..n {
-        let j = rng.random_range(0..k);
-        edges.push((j, k, rng.random_range(0.1..10.0)));
-    }
-    for _ in 0..extra {
-        let a = rng.random_range(0..n);
-        let b = rng.random_range(0..n);
-        if a != b {
-            edges.push((a, b, rng.random_range(0.1..10.0)));
-        }
-    }
+    let edges = random_network(&mut rng, n, extra, 0.1..10.0);
     let mut d = String::from("random linear network\n");
     for (k, (a, b, r)) in edges.iter().enumerate() {
         let _ = writeln!(d, "R{k} n{a} n{b} {r}");
@@ -212,22 +202,9 @@ fn random_linear(n: usize, extra: usize, seed: u64) -> (String, Vec<(usize, usiz
     (d, edges)
 }
 
-/// Effective resistance (e_p − e_q)ᵀ L⁺ (e_p − e_q) from the dense
-/// Moore–Penrose pseudoinverse of the weighted Laplacian.
-fn effective_resistance(n: usize, edges: &[(usize, usize, f64)], p: usize, q: usize) -> f64 {
-    let mut l = DMatrix::<f64>::zeros(n, n);
-    for &(a, b, r) in edges {
-        let g = 1.0 / r;
-        l[(a, a)] += g;
-        l[(b, b)] += g;
-        l[(a, b)] -= g;
-        l[(b, a)] -= g;
-    }
-    let lp = l.pseudo_inverse(1e-12).unwrap();
-    let mut e = DVector::zeros(n);
-    e[p] = 1.0;
-    e[q] = -1.0;
-    (e.transpose() * lp * e)[(0, 0)]
+/// The network's edges as (a, b, conductance).
+fn conductances(edges: &[(usize, usize, f64)]) -> Vec<(usize, usize, f64)> {
+    edges.iter().map(|&(a, b, r)| (a, b, 1.0 / r)).collect()
 }
 
 #[test]
@@ -235,7 +212,7 @@ fn linear_random_networks_bound_the_effective_resistance() {
     for seed in 1..=4 {
         let n = 12 + 3 * seed as usize;
         let (deck, edges) = random_linear(n, 2 * n, seed);
-        let r = effective_resistance(n, &edges, 0, n - 1);
+        let r = effective_resistance(n, &conductances(&edges), 0, n - 1);
         let rows = certified_sweep(&deck, "n0", &format!("n{}", n - 1), (-5.0, 5.0), 11);
         let mut w = Vec::new();
         for row in &rows {
@@ -278,14 +255,7 @@ fn op_certificate_contains_the_minimum_cocontent() {
     let r = run(&["op", "--certify", "--json", s(&f)]);
     r.ok();
     let j = r.json();
-    let mut l = DMatrix::<f64>::zeros(n, n);
-    for &(a, b, r) in &edges {
-        let g = 1.0 / r;
-        l[(a, a)] += g;
-        l[(b, b)] += g;
-        l[(a, b)] -= g;
-        l[(b, a)] -= g;
-    }
+    let l = laplacian(n, &conductances(&edges));
     // Injections into nodes: I1 delivers 2.5 A into n3, I2 draws it from n7,
     // I3 (−1 A from n11 to n15) delivers 1 A into n11 and draws it from n15.
     let mut inj = DVector::zeros(n);
@@ -293,7 +263,7 @@ fn op_certificate_contains_the_minimum_cocontent() {
     inj[7] -= 2.5;
     inj[11] += 1.0;
     inj[15] -= 1.0;
-    let y = l.clone().pseudo_inverse(1e-12).unwrap() * &inj;
+    let y = l.pseudo_inverse(1e-12).unwrap() * &inj;
     let pstar = -0.5 * (inj.transpose() * &y)[(0, 0)];
     let c = &j["certificate"];
     let (lo, hi) = (

@@ -3,8 +3,8 @@
 
 mod common;
 
+use common::oracle::*;
 use common::*;
-use nalgebra::{DMatrix, DVector};
 
 /// The default sweep: no netlist, so the bundled section V network.
 #[test]
@@ -125,24 +125,6 @@ fn points_and_step() {
     run(&["dc", "sweep", "v1", "v4", "-1", "x"]).code(1);
 }
 
-/// Effective conductance between nodes p and q of a linear network with
-/// edges (a, b, conductance), from the Laplacian with q grounded.
-fn effective_conductance(n: usize, edges: &[(usize, usize, f64)], p: usize, q: usize) -> f64 {
-    let mut l = DMatrix::<f64>::zeros(n, n);
-    for &(a, b, g) in edges {
-        l[(a, a)] += g;
-        l[(b, b)] += g;
-        l[(a, b)] -= g;
-        l[(b, a)] -= g;
-    }
-    let keep: Vec<usize> = (0..n).filter(|&k| k != q).collect();
-    let m = DMatrix::from_fn(n - 1, n - 1, |i, j| l[(keep[i], keep[j])]);
-    let mut rhs = DVector::zeros(n - 1);
-    rhs[keep.iter().position(|&k| k == p).unwrap()] = 1.0;
-    let v = m.lu().solve(&rhs).expect("connected network");
-    1.0 / v[keep.iter().position(|&k| k == p).unwrap()]
-}
-
 /// tests/fixtures/bridge.cir: p=0, a=1, b=2, q=3.
 const BRIDGE: [(usize, usize, f64); 5] = [
     (0, 1, 1.0),
@@ -156,8 +138,8 @@ const BRIDGE: [(usize, usize, f64); 5] = [
 fn without_removes_an_edge() {
     let f = fixture("bridge.cir");
     // By hand: 5/7 S with the bridge edge, (1+2)||(2+1) = 1.5 Ω without it.
-    let g_full = effective_conductance(4, &BRIDGE, 0, 3);
-    let g_cut = effective_conductance(4, &BRIDGE[..4], 0, 3);
+    let g_full = 1.0 / effective_resistance(4, &BRIDGE, 0, 3);
+    let g_cut = 1.0 / effective_resistance(4, &BRIDGE[..4], 0, 3);
     approx::assert_relative_eq!(g_full, 5.0 / 7.0, max_relative = 1e-12);
     approx::assert_relative_eq!(g_cut, 2.0 / 3.0, max_relative = 1e-12);
 

@@ -6,6 +6,9 @@
 
 #![allow(dead_code)]
 
+#[path = "../../crates/solve/tests/common/oracle.rs"]
+pub mod oracle;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
@@ -220,45 +223,6 @@ pub fn listing(dir: &Path) -> Vec<String> {
         .collect();
     v.sort();
     v
-}
-
-/// The section V network's v1–v4 path: e1, e2, e3 in series with
-/// (w, α) = (3, 0.4), (2, 0.5), (4, 0.2). The rest of the network hangs off
-/// single nodes of the path and carries no DC current.
-pub const SEC5_PATH: [(f64, f64); 3] = [(3.0, 0.4), (2.0, 0.5), (4.0, 0.2)];
-
-/// ζ(μ) for power-law edges in series: ζ = Σ sgn(μ)(|μ|/w_k)^{1/α_k}.
-pub fn series_zeta(mu: f64, edges: &[(f64, f64)]) -> f64 {
-    edges
-        .iter()
-        .map(|&(w, a)| mu.signum() * (mu.abs() / w).powf(1.0 / a))
-        .sum()
-}
-
-/// μ̄(ζ) for power-law edges in series, by bisection of the increasing ζ(μ).
-pub fn series_mu(zeta: f64, edges: &[(f64, f64)]) -> f64 {
-    if zeta == 0.0 {
-        return 0.0;
-    }
-    let (mut lo, mut hi) = (-1.0f64, 1.0f64);
-    while series_zeta(lo, edges) > zeta {
-        lo *= 2.0;
-    }
-    while series_zeta(hi, edges) < zeta {
-        hi *= 2.0;
-    }
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if mid == lo || mid == hi {
-            break;
-        }
-        if series_zeta(mid, edges) < zeta {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    0.5 * (lo + hi)
 }
 
 /// Relative difference, with `floor` as the smallest scale.

@@ -7,7 +7,8 @@
 
 mod common;
 
-use common::{alg1, circuit, series_mu};
+use common::oracle::series_mu;
+use common::{alg1, circuit};
 use sncircuit_model::gen::{self, GenFamily, GenSpec};
 use sncircuit_model::{Circuit, Term};
 use sncircuit_solve::op::{operating_point, Dc, DcError, OpSolution};

@@ -6,6 +6,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 mod common;
 
+use common::oracle::{effective_resistance, random_network, series_mu, SEC5_PATH};
 use common::{alg1, circuit};
 use sncircuit_solve::op::{operating_point, OpSolution};
 use sncircuit_solve::sweep::{grid, sweep, SweepSpec};
@@ -34,23 +35,6 @@ fn assert_kcl(s: &OpSolution) {
     );
 }
 
-/// Effective resistance (e_p − e_q)ᵀ L⁺ (e_p − e_q) with nalgebra's dense
-/// pseudoinverse of the weighted Laplacian.
-fn effective_resistance(n: usize, edges: &[(usize, usize, f64)], p: usize, q: usize) -> f64 {
-    let mut l = nalgebra::DMatrix::<f64>::zeros(n, n);
-    for &(a, b, w) in edges {
-        l[(a, a)] += w;
-        l[(b, b)] += w;
-        l[(a, b)] -= w;
-        l[(b, a)] -= w;
-    }
-    let pinv = l.pseudo_inverse(1e-10).unwrap();
-    let mut e = nalgebra::DVector::<f64>::zeros(n);
-    e[p] = 1.0;
-    e[q] = -1.0;
-    (e.transpose() * pinv * e)[(0, 0)]
-}
-
 #[test]
 fn linear_random_graphs_match_effective_resistance() {
     // Oracle: ζ / r_pq from a dense pseudoinverse. Tolerance 1e-9 relative:
@@ -58,17 +42,7 @@ fn linear_random_graphs_match_effective_resistance() {
     // accurate to ~1e-12, the sparse solve to rounding.
     let mut rng = ChaCha8Rng::seed_from_u64(42);
     for &n in &[50usize, 120, 500] {
-        let mut edges = Vec::new();
-        for i in 1..n {
-            edges.push((rng.random_range(0..i), i, rng.random_range(0.2..5.0)));
-        }
-        for _ in 0..n {
-            let a = rng.random_range(0..n);
-            let b = rng.random_range(0..n);
-            if a != b {
-                edges.push((a, b, rng.random_range(0.2..5.0)));
-            }
-        }
+        let edges = random_network(&mut rng, n, n, 0.2..5.0);
         let mut text = String::from("random linear\n");
         for (k, (a, b, w)) in edges.iter().enumerate() {
             text.push_str(&format!("R{k} n{a} n{b} {}\n", 1.0 / w));
@@ -95,28 +69,6 @@ fn linear_random_graphs_match_effective_resistance() {
     }
 }
 
-/// ζ(μ) = Σ sgn(μ)(|μ|/w_k)^{1/α_k} for a series chain; μ(ζ) by bisection
-/// to full precision.
-fn chain_mu(w: &[f64], a: &[f64], z: f64) -> f64 {
-    let f = |m: f64| -> f64 {
-        w.iter()
-            .zip(a)
-            .map(|(w, a)| m.signum() * (m.abs() / w).powf(1.0 / a))
-            .sum::<f64>()
-            - z
-    };
-    let (mut lo, mut hi) = (-1e6f64, 1e6f64);
-    for _ in 0..400 {
-        let mid = 0.5 * (lo + hi);
-        if f(mid) > 0.0 {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    0.5 * (lo + hi)
-}
-
 #[test]
 fn sec5_path_matches_series_closed_form() {
     // The bundled section V network: only the v1–v4 path e1–e3 carries
@@ -127,13 +79,12 @@ fn sec5_path_matches_series_closed_form() {
         TIGHT_NEAR_ZERO.trim(),
     );
     let c = circuit(&text);
-    let (w, a) = ([3.0, 2.0, 4.0], [0.4, 0.5, 0.2]);
     let mut values = grid(-100.0, 100.0, Some(201), None).unwrap();
     values.extend([-1e-6, -1e-9, 1e-12, 1e-9, 3e-7, 1e-4]);
     values.sort_by(f64::total_cmp);
     let pts = alg1(&c, "v1", "v4", values);
     for (z, mu) in pts {
-        let want = chain_mu(&w, &a, z);
+        let want = series_mu(z, &SEC5_PATH);
         if z == 0.0 {
             assert!(mu.abs() < 1e-14, "ζ=0: μ={mu}");
             continue;
@@ -169,8 +120,9 @@ fn power_chains_with_every_alpha() {
             &format!("c{len}"),
             vec![-50.0, -3.0, -1e-5, 0.0, 2e-8, 0.5, 7.0, 80.0],
         );
+        let chain: Vec<(f64, f64)> = w.iter().copied().zip(a.iter().copied()).collect();
         for (z, mu) in pts {
-            let want = chain_mu(&w, &a, z);
+            let want = series_mu(z, &chain);
             let err = if z == 0.0 {
                 mu.abs()
             } else {

@@ -2,23 +2,14 @@
 //! closed-form finite-time consensus, exponential divergence, charge
 //! conservation, and the paper's examples.
 
+mod common;
+
+use common::circuit;
+use common::oracle::{laplacian, random_network};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sncircuit_model::Circuit;
 use sncircuit_solve::tran::{transient, Stop, TranResult, TranSpec};
-
-fn circuit(text: &str) -> Circuit {
-    let p = sncircuit_netlist::parse_str("test.cir", text, None);
-    let e = sncircuit_model::elaborate(&p);
-    let errs: Vec<String> = e
-        .diagnostics
-        .iter()
-        .filter(|d| d.is_error())
-        .map(|d| d.render(&p.sources, false))
-        .collect();
-    assert!(errs.is_empty(), "{}", errs.join("\n"));
-    e.circuit.unwrap()
-}
 
 fn run(c: &Circuit, tstop: f64, tstep: f64, y0: Vec<f64>) -> TranResult {
     let spec = TranSpec {
@@ -38,16 +29,7 @@ fn run(c: &Circuit, tstop: f64, tstep: f64, y0: Vec<f64>) -> TranResult {
 /// netlist text (without .options), edges and capacitances.
 fn random_rc(n: usize, seed: u64) -> (String, Vec<(usize, usize, f64)>, Vec<f64>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut edges = Vec::new();
-    for i in 1..n {
-        edges.push((rng.random_range(0..i), i, rng.random_range(0.2..2.0)));
-    }
-    for _ in 0..n / 2 {
-        let (a, b) = (rng.random_range(0..n), rng.random_range(0..n));
-        if a != b {
-            edges.push((a, b, rng.random_range(0.2..2.0)));
-        }
-    }
+    let edges = random_network(&mut rng, n, n / 2, 0.2..2.0);
     let caps: Vec<f64> = (0..n).map(|_| rng.random_range(0.5..3.0)).collect();
     let mut text = String::from("random rc\n");
     for (k, (a, b, w)) in edges.iter().enumerate() {
@@ -63,15 +45,8 @@ fn random_rc(n: usize, seed: u64) -> (String, Vec<(usize, usize, f64)>, Vec<f64>
 /// (nalgebra symmetric eigendecomposition).
 fn exact_rc(edges: &[(usize, usize, f64)], caps: &[f64], y0: &[f64], t: f64) -> Vec<f64> {
     let n = caps.len();
-    let mut l = nalgebra::DMatrix::<f64>::zeros(n, n);
-    for &(a, b, w) in edges {
-        l[(a, a)] += w;
-        l[(b, b)] += w;
-        l[(a, b)] -= w;
-        l[(b, a)] -= w;
-    }
     let s: Vec<f64> = caps.iter().map(|c| 1.0 / c.sqrt()).collect();
-    let mut m = l.clone();
+    let mut m = laplacian(n, edges);
     for i in 0..n {
         for j in 0..n {
             m[(i, j)] *= s[i] * s[j];

@@ -1,6 +1,8 @@
 //! Helpers shared by the solver's integration tests.
 #![allow(dead_code)]
 
+pub mod oracle;
+
 use sncircuit_model::Circuit;
 use sncircuit_solve::sweep::{sweep, two_terminal, SweepSpec};
 use sncircuit_solve::system::SweepParam;
@@ -39,35 +41,4 @@ pub fn alg1(c: &Circuit, p: &str, q: &str, values: Vec<f64>) -> Vec<(f64, f64)> 
         );
     }
     r.points.iter().map(|p| (p.value, p.response)).collect()
-}
-
-/// ζ(μ) of power-law edges (w, α) in series.
-pub fn series_zeta(mu: f64, edges: &[(f64, f64)]) -> f64 {
-    edges
-        .iter()
-        .map(|&(w, a)| mu.signum() * (mu.abs() / w).powf(1.0 / a))
-        .sum()
-}
-
-/// μ̄(ζ) of power-law edges in series, by bisection of the increasing ζ(μ).
-pub fn series_mu(zeta: f64, edges: &[(f64, f64)]) -> f64 {
-    let (mut lo, mut hi) = (-1.0f64, 1.0f64);
-    while series_zeta(lo, edges) > zeta {
-        lo *= 2.0;
-    }
-    while series_zeta(hi, edges) < zeta {
-        hi *= 2.0;
-    }
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if mid == lo || mid == hi {
-            break;
-        }
-        if series_zeta(mid, edges) < zeta {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    0.5 * (lo + hi)
 }
