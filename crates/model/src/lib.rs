@@ -1,6 +1,6 @@
 //! The elaborated circuit model of sncircuit.
 //!
-//! [`elaborate`] turns a parsed [`sncircuit_netlist::Deck`] into a
+//! [`elaborate()`] turns a parsed [`sncircuit_netlist::Deck`] into a
 //! [`Circuit`]: a node index (every non-ground node is a grounded capacitor,
 //! 1 F unless a `C` card says otherwise), edges carrying compiled
 //! [`EdgeFunction`]s, DC sources, initial conditions, analyses and options.

@@ -22,11 +22,11 @@ use sncircuit_model::{Circuit, Term};
 /// For each node, the node it is collapsed onto (itself if kept), or `None`
 /// when it collapses onto ground. Also returns how many nodes were collapsed.
 ///
-/// The steps: the circuit's elements as a graph ([`Elements`]), its blocks
+/// The steps: the circuit's elements as a graph (`Elements`), its blocks
 /// ([`crate::graph::blocks`], searched from the preferred roots, then
-/// ground), what each block holds ([`BlockSets`]), which blocks are
-/// essential ([`BlockSets::essential`]), and the collapse of the prunable
-/// rest onto representatives ([`collapse`]).
+/// ground), what each block holds (`BlockSets`), which blocks are
+/// essential (`BlockSets::essential`), and the collapse of the prunable
+/// rest onto representatives (`collapse`).
 pub fn hanging_aliases(c: &Circuit, root_pref: &[usize]) -> (Vec<Option<usize>>, usize) {
     let n = c.nodes.len();
     let g = n;
