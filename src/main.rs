@@ -4,9 +4,6 @@
 //! `sncircuit-solve` (operating points, sweeps, transients) and
 //! `sncircuit-analysis` (the theory).
 
-// `!(x > 0.0)` rejects NaN on purpose; clap's derive enums are built once.
-#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::large_enum_variant)]
-
 mod cli;
 mod cmd;
 mod load;

@@ -584,7 +584,7 @@ pub fn analyze(c: &Circuit, cfg: &Config) -> Result<Report, String> {
         if hyp_fail.is_none() {
             let without: Vec<String> = hat.iter().map(|&k| c.edges[k].name.clone()).collect();
             let mut npts = cfg.points.max(3);
-            // (`usize::is_multiple_of` is newer than rust-version 1.85.)
+            // (`usize::is_multiple_of` is newer than rust-version 1.86.)
             if npts & 1 == 0 {
                 npts += 1;
             }

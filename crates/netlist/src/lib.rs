@@ -12,10 +12,6 @@
 //! assert_eq!(parsed.deck.items.len(), 3);
 //! ```
 
-// `Diagnostic` (about 160 bytes) is the error type of every check by design;
-// errors are rare and reported once, so boxing it would buy nothing.
-#![allow(clippy::result_large_err)]
-
 pub mod ast;
 pub mod diag;
 pub mod expr;

@@ -9,10 +9,6 @@
 //! assert!((op.tensions[0] - 2.0).abs() < 1e-9 && (op.cocontent - 1.5).abs() < 1e-9);
 //! ```
 
-// Numerical kernels index several parallel arrays with one loop variable,
-// and `!(x > 0.0)` is used on purpose so that NaN fails the test.
-#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
-
 pub mod feasible;
 pub mod graph;
 pub mod linsys;
