@@ -1012,7 +1012,7 @@ fn sigint_during_a_sweep_writes_the_points_so_far() {
         .unwrap();
     let csv = Csv::parse(&text);
     assert_eq!(csv.rows.len(), n);
-    assert!(n >= 1 && n < 5_000_000, "{n} points");
+    assert!((1..5_000_000).contains(&n), "{n} points");
     // The points are the grid's first n: ζ_k = −100 + k·200/(5·10⁶ − 1).
     let z = csv.column("zeta");
     for (k, v) in z.iter().enumerate().step_by(97) {
