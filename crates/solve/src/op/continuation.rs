@@ -10,7 +10,7 @@
 //!   constraint ([`Dc::arc_correct`]).
 //!
 //! All of them rest on one linear solve, the parameter tangent
-//! J·t = −∂F/∂p ([`Dc::param_tangent`]).
+//! J·t = −∂F/∂p (`Dc::param_tangent`).
 
 use super::Dc;
 use crate::newton::{evaluate, factor, hybrid, Extra, HybridOpts, Report};
