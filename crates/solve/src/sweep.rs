@@ -24,11 +24,11 @@ mod pwl;
 pub use grid::{grid, point_count, GridError, MAX_POINTS};
 pub use pwl::{PwlError, PwlModel};
 
+use crate::interp::interpolate;
 use crate::linsys::BackendChoice;
 use crate::newton::Report;
 use crate::op::{Dc, DcError, Failure, OpSolution, Strategy};
 use crate::system::SweepParam;
-use crate::interp::interpolate;
 use sncircuit_model::family::num;
 use sncircuit_model::{Circuit, Source};
 
