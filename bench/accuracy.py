@@ -11,12 +11,20 @@
               surgery ngspice needs at zero tension) and `.dc`.
   rc-step     1 ohm / 1 F step response from y(0) = 0, .tran 0.1 10, against
               1 - exp(-t) at every time point each tool prints.
+  random N    the random power-law networks of bench/run.py (`gen random
+              --nodes N --seed 1`, average degree 3, two sources), op, the
+              201-point sweep and the transient, both tools at the deck's
+              SPICE default tolerances, against a sncircuit run at reltol
+              1e-10 (op, sweep) and --tran-ref-reltol (transient); the
+              errors are relative to the largest reference value (run.py's
+              measure). ngspice gets the deck exported with --linearize 1e-3.
 
 Errors: the largest relative error |mu - exact| / |exact| over the nonzero
 sweep points; the largest absolute error for the RC step (the exact value is
 at most 1).
 
   python3 bench/accuracy.py [--bin target/release/sncircuit] [--work DIR]
+                            [--random 300,1000] [--tran-ref-reltol 1e-7]
 """
 
 import argparse
@@ -24,6 +32,7 @@ import math
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 
 W = [(3.0, 0.4), (2.0, 0.5), (4.0, 0.2)]
@@ -97,6 +106,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--bin", default=os.path.join(os.path.dirname(__file__), "..", "target", "release", "sncircuit"))
     ap.add_argument("--work", default=None)
+    ap.add_argument("--random", default="300,1000",
+                    help="sizes of the random power-law networks (empty: none)")
+    ap.add_argument("--tran-ref-reltol", type=float, default=1e-7,
+                    help="reltol of the transient reference on the random networks")
+    ap.add_argument("--timeout", type=float, default=900, help="ngspice timeout per run (s)")
     args = ap.parse_args()
     work = args.work or tempfile.mkdtemp(prefix="sncircuit-acc-")
     os.makedirs(work, exist_ok=True)
@@ -148,6 +162,23 @@ def main():
         e_ng = (max(abs(v - (1 - math.exp(-t))) for t, v in pts), len(pts))
     rows.append(("RC step 1 ohm / 1 F, .tran 0.1 10", e_sn, e_ng, "absolute, vs 1 - exp(-t)"))
 
+    # --- random power-law networks (bench/run.py's decks and measure) ---
+    random_rows = []
+    sizes = [int(float(x)) for x in args.random.split(",") if x.strip()]
+    if sizes and ng:
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        import run as bench_run
+
+        bench_run.BIN = sn
+        ns = argparse.Namespace(peer="both", ref_reltol=1e-10, tran_ref_reltol=args.tran_ref_reltol,
+                                families="power", tasks=["op", "sweep", "tran"], timeout=args.timeout,
+                                no_tran_ref=False)
+        for n in sizes:
+            res = bench_run.bench_size(n, ns, work)
+            for task in ["op", "sweep", "tran"]:
+                s_, g_ = res[task]["sncircuit"], res[task].get("ngspice", {})
+                random_rows.append((n, task, s_.get("max_error"), g_.get("max_error"), g_.get("status")))
+
     print(f"work directory: {work}")
     print("| deck | sncircuit error | ngspice error | measure |")
     print("|---|---|---|---|")
@@ -158,6 +189,10 @@ def main():
         else:
             fb = f"{b[0]:.2e} (at {b[1]})" if "sweep" in name else f"{b[0]:.2e} ({b[1]} points)"
         print(f"| {name} | {fa} | {fb} | {what} |")
+    for n, task, a, b, status in random_rows:
+        fb = f"{b:.2e}" if b is not None else f"— (ngspice: {status})"
+        fa = f"{a:.2e}" if a is not None else "—"
+        print(f"| random power law, {n} nodes, {task} | {fa} | {fb} | relative to the largest reference value |")
 
 
 if __name__ == "__main__":
