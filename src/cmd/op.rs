@@ -5,7 +5,8 @@ use crate::load::load;
 use crate::out::{CmdResult, Failure};
 use serde::Serialize;
 use sncircuit_model::{family::num, Circuit};
-use sncircuit_solve::op::{DcError, OpSolution};
+use sncircuit_solve::op::{Dc, DcError, OpSolution};
+use std::ops::ControlFlow;
 use std::path::Path;
 
 /// Maps a solver error to a failure with exit code and message.
@@ -23,7 +24,77 @@ pub fn dc_failure(c: &Circuit, e: DcError, what: &str) -> Failure {
             "error: {s}\n  = help: a loop of ideal voltage sources over-determines the potentials; remove one source of the loop\n"
         )),
         DcError::Linear(l) => Failure::NoConvergence(format!("error: {what}: {l}\n")),
+        DcError::Stopped(p) => Failure::Interrupted(format!(
+            "interrupted during {what} ({}, iteration {}, KCL residual {:.3e} A): no result was computed, nothing was written\n",
+            p.strategy.name(),
+            p.iterations,
+            p.residual
+        )),
     }
+}
+
+/// The `error` object of a failed DC solve's JSON document
+/// (docs/output.md): `kind` (`no-convergence`, `no-dc-path`,
+/// `over-determined`, `linear-solver`, `interrupted`), `message` and, where
+/// the solver has them, the residual, the worst nodes and edges and the
+/// strategies tried (or, interrupted, where it stopped).
+pub fn error_json(e: &DcError) -> serde_json::Value {
+    use serde_json::json;
+    match e {
+        DcError::NoConvergence(f) => json!({
+            "kind": "no-convergence",
+            "message": f.message,
+            "residual_abs": f.residual_abs,
+            "worst_nodes": f.worst_nodes,
+            "worst_edges": f.worst_edges,
+            "attempts": f.attempts,
+        }),
+        DcError::NetInjection { .. } => json!({"kind": "no-dc-path", "message": e.to_string()}),
+        DcError::System(_) => json!({"kind": "over-determined", "message": e.to_string()}),
+        DcError::Linear(_) => json!({"kind": "linear-solver", "message": e.to_string()}),
+        DcError::Stopped(p) => json!({
+            "kind": "interrupted",
+            "message": e.to_string(),
+            "progress": p,
+        }),
+    }
+}
+
+/// The `partial` field of a failed DC solve's JSON document: why there is
+/// no (complete) result, in a few words.
+pub fn partial_reason(e: &DcError, what: &str) -> String {
+    match e {
+        DcError::Stopped(p) => format!("interrupted during {}", p.strategy.name()),
+        DcError::NoConvergence(_) => format!("{what} did not converge"),
+        _ => format!("{what} has no solution"),
+    }
+}
+
+/// The operating point of `c` with the progress line on a terminal
+/// ([`crate::progress::OpDisplay`]); Ctrl-C stops the solve
+/// ([`DcError::Stopped`]).
+pub fn solve_with_progress(
+    c: &Circuit,
+    backend: sncircuit_solve::linsys::BackendChoice,
+    quiet: bool,
+) -> Result<OpSolution, DcError> {
+    let mut display = crate::progress::OpDisplay::new(quiet);
+    let line = display.handle();
+    let r = {
+        let _polling = crate::out::Polling::start();
+        let mut dc = Dc::new(c, &[], backend)?;
+        dc.observe(Some(Box::new(move |p| {
+            display.update(p);
+            if crate::out::interrupted() {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        })));
+        dc.solve()
+    };
+    line.finish_and_clear();
+    r
 }
 
 #[derive(Serialize)]
@@ -71,8 +142,25 @@ pub fn run(path: &Path, json: bool, tol: &Tolerances, quiet: bool, certify: bool
     let mut l = load(path, quiet || json)?;
     super::apply_tolerances(&mut l.circuit.options, tol)?;
     let c = &l.circuit;
-    let sol = sncircuit_solve::op::operating_point(c, tol.solver.backend())
-        .map_err(|e| dc_failure(c, e, "the operating point"))?;
+    let sol = match solve_with_progress(c, tol.solver.backend(), quiet) {
+        Ok(s) => s,
+        Err(e) => {
+            if json {
+                // The error as a document, where the result would have gone.
+                let j = serde_json::json!({
+                    "schema_version": crate::out::SCHEMA_VERSION,
+                    "command": "op",
+                    "file": path.display().to_string(),
+                    "partial": partial_reason(&e, "the operating point"),
+                    "error": error_json(&e),
+                });
+                let mut t = serde_json::to_string_pretty(&j).expect("serialisable");
+                t.push('\n');
+                crate::out::emit(None, t.as_bytes())?;
+            }
+            return Err(dc_failure(c, e, "the operating point"));
+        }
+    };
     let cert = certify.then(|| super::certify::op(c, &sol.potentials));
     if json {
         let n = Named {

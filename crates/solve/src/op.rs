@@ -10,8 +10,10 @@
 
 pub mod continuation;
 mod homotopy;
+pub mod progress;
 
 pub use continuation::{Form, Tangent};
+pub use progress::{Observer, Progress};
 
 use crate::linsys::{BackendChoice, LinError, LinSolver, LinStats};
 use crate::newton::{evaluate, hybrid, Edges, Extra, HybridOpts, Report, State, Tol, Work};
@@ -108,6 +110,10 @@ pub enum DcError {
     NetInjection { nodes: String, net: f64 },
     #[error("{0}")]
     NoConvergence(Box<Failure>),
+    /// The progress observer ([`Dc::observe`]) asked to stop; what it was
+    /// last told.
+    #[error("stopped during {} (iteration {}, KCL residual {:.3e} A)", .0.strategy.name(), .0.iterations, .0.residual)]
+    Stopped(Progress),
 }
 
 /// What a failed solve tried and where it stuck.
@@ -452,7 +458,20 @@ impl Dc {
                 self.state = start.clone();
             }
             let earlier = self.rejected.take();
+            self.progress_start(
+                h.strategy,
+                matches!(
+                    h.strategy,
+                    Strategy::GminStepping | Strategy::SourceStepping
+                ),
+            );
             let (r, it) = (h.run)(self);
+            if self.stopped() {
+                self.sys.source_scale = 1.0;
+                return Err(DcError::Stopped(
+                    self.progress_now().expect("an observer stopped the solve"),
+                ));
+            }
             total_iters += it;
             let ok = self.accept(&r);
             let mut a = attempt(h.strategy, &r, it);

@@ -37,6 +37,9 @@ pub fn cocontent_newton(
             rep.converged = true;
             break;
         }
+        if crate::op::progress::on_iteration(w) {
+            break;
+        }
         rep.iterations += 1;
         for g in w.g.iter_mut() {
             if *g < 0.0 {

@@ -82,6 +82,9 @@ pub fn hybrid(
         if iter == opts.max_iter {
             break;
         }
+        if crate::op::progress::on_iteration(w) {
+            break;
+        }
         rep.iterations += 1;
         let wt = weights(tol, w);
         let (m0, wr, wri, wmm, wmi) = merit(tol, edges, &wt, &w.r, &w.v, &st.vhat);

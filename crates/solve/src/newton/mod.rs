@@ -161,6 +161,9 @@ pub struct Work {
     /// The linear solver; it knows whether it holds a factorisation
     /// ([`Work::is_factored`]).
     pub lin: LinSolver,
+    /// The operating point's progress observer, told at every iteration
+    /// (`crate::op::Dc::observe`; `None`: no cost but the test).
+    pub(crate) watch: Option<crate::op::progress::Watch>,
 }
 
 impl Work {
@@ -190,6 +193,7 @@ impl Work {
             unsettled: Vec::new(),
             adj: None,
             lin,
+            watch: None,
         }
     }
 
