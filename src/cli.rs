@@ -82,7 +82,7 @@ pub enum Command {
     /// DC sweeps: Algorithm 1 (`dc sweep P Q START STOP`) or a netlist's `.dc` card (`dc NETLIST`).
     #[command(
         args_conflicts_with_subcommands = true,
-        after_help = "Examples:\n  sncircuit dc sweep v1 v4 -100 100\n  sncircuit dc sweep v1 v4 -100 100 netlists/paper/sec5.cir --points 401 -o fe.csv --emit-model fe\n  sncircuit dc net-with-dot-dc.cir -o sweep.csv"
+        after_help = "Examples:\n  sncircuit dc sweep v1 v4 -100 100\n  sncircuit dc sweep v1 v4 -100 100 netlists/paper/sec5.cir --points 401 -o fe.csv --emit-model fe\n  sncircuit dc net-with-dot-dc.cir -o sweep.csv --plot sweep.svg --json"
     )]
     Dc {
         #[command(subcommand)]
@@ -92,6 +92,11 @@ pub enum Command {
         /// Output file: CSV, or an ngspice rawfile when it ends in `.raw` (default: CSV on standard output).
         #[arg(short, long)]
         output: Option<PathBuf>,
+        #[command(flatten)]
+        view: ViewArgs,
+        /// Print the run's summary as JSON (docs/output.md): on standard output with -o FILE, else on standard error.
+        #[arg(long)]
+        json: bool,
         #[command(flatten)]
         tol: Tolerances,
     },
@@ -165,7 +170,7 @@ pub struct AnalyzeArgs {
     pub tol: Tolerances,
 }
 
-/// Pictures and rawfile options shared by `tran` and `dc sweep`.
+/// Pictures and rawfile options shared by `tran`, `dc sweep` and `dc NETLIST`.
 #[derive(Args, Debug, Clone, Default)]
 pub struct ViewArgs {
     /// Also draw the result: FILE.svg or FILE.png.
@@ -433,10 +438,21 @@ pub fn run() -> CmdResult {
             sweep,
             netlist,
             output,
+            view,
+            json,
             tol,
         } => match (sweep, netlist) {
             (Some(DcCommand::Sweep(a)), _) => cmd::sweep::run(a, quiet),
-            (None, Some(n)) => cmd::sweep::run_dot_dc(&n, output.as_deref(), &tol, quiet),
+            (None, Some(n)) => cmd::sweep::run_dot_dc(
+                &n,
+                cmd::sweep::DotDcOut {
+                    output: output.as_deref(),
+                    view: &view,
+                    json,
+                },
+                &tol,
+                quiet,
+            ),
             (None, None) => Err(Failure::Usage(
                 "error: `sncircuit dc` needs `sweep P Q START STOP [NETLIST]` or a netlist with a .dc card\n\nExamples:\n  sncircuit dc sweep v1 v4 -100 100\n  sncircuit dc net.cir\n".into(),
             )),

@@ -12,6 +12,8 @@
 //!   cluster its final value falls in (the legend and the right-hand labels
 //!   name clusters, not nodes, so 100+ traces stay readable), the agreement
 //!   value drawn when there is one cluster.
+//! - [`DcFig`]: a `.dc` sweep, the node potentials against the swept value
+//!   (labelled by clusters like a transient) over the source's response.
 //! - [`CriterionFig`]: ψ̄(ζ) against −ψ_k̂(ζ) with the region where the
 //!   paper's criterion (ψ_k̂(ζ) + ψ̄(ζ))·ζ ≥ 0 holds shaded green and where it
 //!   fails shaded red (for the `analyze` command).
@@ -65,6 +67,31 @@ pub struct TranFig {
     /// Axis labels (default: time in s, potential in V).
     pub x_label: Option<String>,
     pub y_label: Option<String>,
+    /// The traces are a DC sweep's, not a transient's: one cluster of end
+    /// values is not called agreement.
+    pub sweep_end: bool,
+}
+
+/// A `.dc` sweep (`dc NETLIST`): the node potentials against the swept
+/// source's value (clusters of their values at the sweep's end labelled,
+/// as for a transient), and below them the source's current (voltage
+/// source) or voltage (current source) — the columns of the table.
+#[derive(Debug, Clone, Default)]
+pub struct DcFig {
+    pub title: String,
+    /// The swept value's axis label, with its unit.
+    pub x_label: String,
+    pub values: Vec<f64>,
+    pub names: Vec<String>,
+    /// One trace per node, aligned with `values`.
+    pub traces: Vec<Vec<f64>>,
+    /// Cluster tolerance (V) for the values at the sweep's end.
+    pub cluster_tol: f64,
+    /// The response's axis label, with its unit (`I(V1) (A)`, `V(I1) (V)`).
+    pub response_label: String,
+    /// What the response is, for the legend.
+    pub response_desc: String,
+    pub response: Vec<f64>,
 }
 
 /// ψ̄ against −ψ_k̂: the criterion of the paper's Theorem 2 / Corollary for
@@ -84,6 +111,7 @@ pub enum Figure {
     Sweep(SweepFig),
     Tran(TranFig),
     Criterion(CriterionFig),
+    Dc(DcFig),
 }
 
 type Res = Result<(), String>;
@@ -222,6 +250,13 @@ fn short(x: f64) -> String {
 
 fn draw_tran<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) -> Res {
     root.fill(&WHITE).map_err(e)?;
+    tran_panel(root, f)?;
+    root.present().map_err(e)
+}
+
+/// The traces of `f` on `root` (an area whose top left corner is the
+/// picture's: the cluster labels are placed in picture coordinates).
+fn tran_panel<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) -> Res {
     let n = f.traces.len();
     let finals: Vec<f64> = f
         .traces
@@ -285,7 +320,14 @@ fn draw_tran<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) -> 
             .map(|&i| f.names[i].as_str())
             .collect();
         let more = if c.nodes.len() > 4 { ", …" } else { "" };
-        let label = if cl.len() == 1 {
+        let label = if cl.len() == 1 && f.sweep_end {
+            format!(
+                "all {} node{} end at {} V",
+                c.nodes.len(),
+                if c.nodes.len() == 1 { "" } else { "s" },
+                short(c.value)
+            )
+        } else if cl.len() == 1 {
             format!(
                 "agreement: all {} nodes → {} V",
                 c.nodes.len(),
@@ -338,7 +380,9 @@ fn draw_tran<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) -> 
                 _ => py,
             };
             last_y = Some(py);
-            let text = if cl.len() == 1 {
+            let text = if cl.len() == 1 && f.sweep_end {
+                format!("{} V", short(c.value))
+            } else if cl.len() == 1 {
                 format!("agreement {} V", short(c.value))
             } else {
                 format!("C{} {} V", k + 1, short(c.value))
@@ -353,6 +397,71 @@ fn draw_tran<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) -> 
     }
     ch.configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
+        .label_font((FAMILY, 14))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)
+}
+
+fn draw_dc<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &DcFig) -> Res {
+    root.fill(&WHITE).map_err(e)?;
+    let (top, bottom) = root.split_vertically((H as f64 * 0.64) as u32);
+    let tf = TranFig {
+        title: f.title.clone(),
+        times: f.values.clone(),
+        names: f.names.clone(),
+        traces: f.traces.clone(),
+        cluster_tol: f.cluster_tol,
+        x_label: Some(f.x_label.clone()),
+        y_label: Some("node potential (V)".into()),
+        sweep_end: true,
+    };
+    tran_panel(&top, &tf)?;
+    let (x0, x1) = range(f.values.iter());
+    let (y0, y1) = range(f.response.iter());
+    // The same x extent as the panel above (its right margin holds the
+    // cluster labels when there are few clusters).
+    let finals: Vec<f64> = f
+        .traces
+        .iter()
+        .map(|t| t.last().copied().unwrap_or(f64::NAN))
+        .collect();
+    let few = clusters(&finals, f.cluster_tol).len() <= 12;
+    let mut ch = ChartBuilder::on(&bottom)
+        .margin(18)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .margin_right(if few { 150 } else { 18 })
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(e)?;
+    ch.configure_mesh()
+        .x_desc(&f.x_label)
+        .y_desc(&f.response_label)
+        .label_style((FAMILY, 15))
+        .axis_desc_style((FAMILY, 17))
+        .draw()
+        .map_err(e)?;
+    let c = color(0);
+    let pts: Vec<(f64, f64)> = f
+        .values
+        .iter()
+        .zip(&f.response)
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .map(|(x, y)| (*x, *y))
+        .collect();
+    ch.draw_series(LineSeries::new(pts, c.stroke_width(2)))
+        .map_err(e)?
+        .label(f.response_desc.clone())
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
+    // The legend in the corner the curve leaves free.
+    let rising = f.response.first() <= f.response.last();
+    ch.configure_series_labels()
+        .position(if rising {
+            SeriesLabelPosition::UpperLeft
+        } else {
+            SeriesLabelPosition::LowerLeft
+        })
         .label_font((FAMILY, 14))
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK)
@@ -464,6 +573,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure) -> Res 
         Figure::Sweep(f) => draw_sweep(root, f),
         Figure::Tran(f) => draw_tran(root, f),
         Figure::Criterion(f) => draw_criterion(root, f),
+        Figure::Dc(f) => draw_dc(root, f),
     }
 }
 

@@ -89,6 +89,7 @@ pub fn run(
             cluster_tol: cluster_tol.unwrap_or(1e-6),
             x_label: Some(format!("{} (swept source)", d.names[0])),
             y_label: Some("value (V or A)".into()),
+            sweep_end: true,
         })
     };
     crate::plot::write(out, &fig)?;

@@ -1,10 +1,10 @@
 //! `sncircuit dc sweep` (Algorithm 1) and `sncircuit dc NETLIST` (`.dc` cards).
 
-use crate::cli::{SweepArgs, Tolerances};
+use crate::cli::{SweepArgs, Tolerances, ViewArgs};
 use crate::cmd::op::{dc_failure, pin_notes};
 use crate::load::{load, load_text, Loaded};
 use crate::out::{check_distinct, emit, CmdResult, Failure, Output, Polling};
-use crate::plot::{Figure, SweepFig};
+use crate::plot::{DcFig, Figure, SweepFig};
 use crate::raw::{Column, Format, Table, VarType};
 use sncircuit_model::family::num;
 use sncircuit_model::{Analysis, SourceKind};
@@ -180,6 +180,110 @@ fn sweep_fig(
     })
 }
 
+/// The netlist's name in JSON documents.
+fn file_name(p: Option<&Path>) -> String {
+    p.map(|p| p.display().to_string())
+        .unwrap_or_else(|| "sec5.cir (bundled)".into())
+}
+
+/// The table's path in JSON documents (`-` for standard output).
+fn output_name(p: Option<&Path>) -> String {
+    p.map(|p| p.display().to_string())
+        .unwrap_or_else(|| "-".into())
+}
+
+/// The summary document of a sweep (docs/output.md), for `dc sweep` and
+/// `dc NETLIST` alike.
+fn summary_json(
+    command: &str,
+    file: &str,
+    output: &str,
+    partial: Option<String>,
+    c: &sncircuit_model::Circuit,
+    r: &SweepResult,
+) -> serde_json::Value {
+    // The only partial result a sweep returns is an interrupted one.
+    let error = partial.as_ref().map(|p| {
+        serde_json::json!({
+            "kind": "interrupted",
+            "message": p,
+            "value": r.points.last().map(|p| p.value),
+        })
+    });
+    let mut j = serde_json::json!({
+        "schema_version": crate::out::SCHEMA_VERSION,
+        "command": command,
+        "file": file,
+        "output": output,
+        "partial": partial,
+        "points": r.points.len(),
+        "newton_iterations": r.newton_iterations,
+        "factorizations": r.factorizations,
+        "factorizations_per_point": r.factorizations_per_point(),
+        "iterations_per_point": r.iterations_per_point(),
+        "max_residual": r.max_residual,
+        "max_normalized_residual": r.max_normalized_residual,
+        "normalized_residuals": r.points.iter().map(|p| p.kcl).collect::<Vec<_>>(),
+        "arclength": r.arclength,
+        "jumps": r.jumps,
+        "folds": r.folds,
+        "pins": r.first.pins.iter().map(|p| serde_json::json!({
+            "nodes": p.nodes.iter().map(|&i| c.nodes[i].name.clone()).collect::<Vec<_>>(),
+            "reference": c.nodes[p.reference].name.clone(),
+        })).collect::<Vec<_>>(),
+        "first_point": r.first,
+    });
+    if let Some(e) = error {
+        j["error"] = e;
+    }
+    j
+}
+
+/// The document of a sweep that failed (exit 3, or 130 when Ctrl-C
+/// stopped its first point): `partial` (why), `error` (as for `op`, with
+/// `value`, the last point computed, or null), and the counters of the
+/// points computed before it.
+fn failure_json(
+    command: &str,
+    file: &str,
+    output: &str,
+    why: &str,
+    e: &sncircuit_solve::op::DcError,
+    seen: &[SweepPoint],
+) -> serde_json::Value {
+    let mut err = super::op::error_json(e);
+    err["value"] = serde_json::json!(seen.last().map(|p| p.value));
+    serde_json::json!({
+        "schema_version": crate::out::SCHEMA_VERSION,
+        "command": command,
+        "file": file,
+        "output": output,
+        "partial": why,
+        "error": err,
+        "points": seen.len(),
+        "newton_iterations": seen.iter().map(|p| p.iterations).sum::<usize>(),
+        "factorizations": seen.iter().map(|p| p.factorizations).sum::<usize>(),
+        "max_residual": seen.iter().map(|p| p.residual_abs).fold(0.0, f64::max),
+        "max_normalized_residual": seen.iter().map(|p| p.kcl).fold(0.0, f64::max),
+        "normalized_residuals": seen.iter().map(|p| p.kcl).collect::<Vec<_>>(),
+    })
+}
+
+/// Writes a sweep's JSON document: on standard error when the table goes
+/// to standard output, else on standard output.
+fn emit_doc(doc: &serde_json::Value, table_to_stdout: bool) -> CmdResult {
+    let text = format!(
+        "{}\n",
+        serde_json::to_string_pretty(doc).expect("serialisable")
+    );
+    if table_to_stdout {
+        eprint!("{text}");
+        Ok(())
+    } else {
+        emit(None, text.as_bytes())
+    }
+}
+
 pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
     let netlist = a.netlist.clone().or(a.netlist_pos.clone());
     let model_path = a.emit_model.as_ref().map(|name| {
@@ -298,6 +402,17 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
                         ),
                     )?;
                 }
+            }
+            if a.json {
+                let doc = failure_json(
+                    "dc sweep",
+                    &file_name(netlist.as_deref()),
+                    &output_name(a.output.as_deref()),
+                    &why,
+                    &e,
+                    &seen,
+                );
+                emit_doc(&doc, to_stdout(&a.output))?;
             }
             let mut f = dc_failure(&c, e, "the sweep");
             if n > 0 {
@@ -423,28 +538,14 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
         emit(None, card.as_bytes())?;
     }
     if a.json {
-        let j = serde_json::json!({
-            "schema_version": crate::out::SCHEMA_VERSION,
-            "command": "dc sweep",
-            "output": a.output.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "-".into()),
-            "partial": partial,
-            "points": r.points.len(),
-            "newton_iterations": r.newton_iterations,
-            "factorizations": r.factorizations,
-            "factorizations_per_point": r.factorizations_per_point(),
-            "iterations_per_point": r.iterations_per_point(),
-            "max_residual": r.max_residual,
-            "max_normalized_residual": r.max_normalized_residual,
-            "normalized_residuals": r.points.iter().map(|p| p.kcl).collect::<Vec<_>>(),
-            "arclength": r.arclength,
-            "jumps": r.jumps,
-            "folds": r.folds,
-            "pins": r.first.pins.iter().map(|p| serde_json::json!({
-                "nodes": p.nodes.iter().map(|&i| c.nodes[i].name.clone()).collect::<Vec<_>>(),
-                "reference": c.nodes[p.reference].name.clone(),
-            })).collect::<Vec<_>>(),
-            "first_point": r.first,
-        });
+        let j = summary_json(
+            "dc sweep",
+            &file_name(netlist.as_deref()),
+            &output_name(a.output.as_deref()),
+            partial.clone(),
+            &c,
+            &r,
+        );
         let mut j = j;
         if let Some(k) = &cert {
             j["certificate"] = match k {
@@ -457,15 +558,7 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
                 }
             };
         }
-        let text = format!(
-            "{}\n",
-            serde_json::to_string_pretty(&j).expect("serialisable")
-        );
-        if to_stdout(&a.output) {
-            eprint!("{text}");
-        } else {
-            emit(None, text.as_bytes())?;
-        }
+        emit_doc(&j, to_stdout(&a.output))?;
     } else if !quiet {
         eprint!("{msg}");
     }
@@ -477,15 +570,70 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
     Ok(())
 }
 
+/// Where `dc NETLIST` writes: the table (`-o`), the picture (`--plot`,
+/// with `--raw-format`) and whether the summary is JSON.
+pub struct DotDcOut<'a> {
+    pub output: Option<&'a Path>,
+    pub view: &'a ViewArgs,
+    pub json: bool,
+}
+
+/// The picture of a `.dc` sweep: the node potentials and the source's
+/// response against the swept value.
+fn dot_dc_fig(
+    title: String,
+    c: &sncircuit_model::Circuit,
+    source: &str,
+    kind: SourceKind,
+    points: &[SweepPoint],
+    row: &dyn Fn(usize, &SweepPoint) -> Vec<f64>,
+) -> Figure {
+    let n = c.nodes.len();
+    let rows: Vec<Vec<f64>> = points.iter().enumerate().map(|(k, p)| row(k, p)).collect();
+    let (x_unit, response_label, response_desc) = match kind {
+        SourceKind::Voltage => (
+            "V",
+            format!("I({source}) (A)"),
+            format!("I({source}): current through {source} from + to −"),
+        ),
+        SourceKind::Current => (
+            "A",
+            format!("V({source}) (V)"),
+            format!("V({source}): voltage across {source}, + minus −"),
+        ),
+    };
+    Figure::Dc(DcFig {
+        title,
+        x_label: format!("{source}, the swept source ({x_unit})"),
+        values: rows.iter().map(|r| r[0]).collect(),
+        names: c.nodes.iter().map(|n| n.name.clone()).collect(),
+        traces: (0..n)
+            .map(|k| rows.iter().map(|r| r[1 + k]).collect())
+            .collect(),
+        cluster_tol: c.options.cluster_tol,
+        response_label,
+        response_desc,
+        response: rows.iter().map(|r| r[1 + n]).collect(),
+    })
+}
+
 /// Runs the `.dc` card of a netlist.
-pub fn run_dot_dc(path: &Path, output: Option<&Path>, tol: &Tolerances, quiet: bool) -> CmdResult {
-    check_distinct(&[("-o", output)])?;
+pub fn run_dot_dc(path: &Path, to: DotDcOut<'_>, tol: &Tolerances, quiet: bool) -> CmdResult {
+    let output = to.output;
+    check_distinct(&[("-o", output), ("--plot", to.view.plot.as_deref())])?;
+    if let Some(p) = &to.view.plot {
+        crate::plot::check_extension(p)?;
+    }
     let mut l = load(path, quiet)?;
     super::apply_tolerances(&mut l.circuit.options, tol)?;
     let c = &l.circuit;
     let inputs = crate::out::inputs(&l.parsed);
     let inputs: Vec<&Path> = inputs.iter().map(|p| p.as_path()).collect();
     let out = Output::open(output, &inputs)?;
+    let plot_out = match &to.view.plot {
+        Some(p) => Some(Output::open(Some(p), &inputs)?),
+        None => None,
+    };
     let Some((source, kind, index, start, stop, step)) = c.analyses.iter().find_map(|a| match a {
         Analysis::Dc {
             source,
@@ -514,7 +662,7 @@ pub fn run_dot_dc(path: &Path, output: Option<&Path>, tol: &Tolerances, quiet: b
         values,
         record: (0..c.nodes.len()).collect(),
     };
-    let format = Format::of(output, crate::cli::RawFormat::Binary);
+    let format = Format::of(output, to.view.raw_format);
     let title = format!("sncircuit dc {}", path.display());
     let first = vec![Column::new(
         source.clone(),
@@ -547,41 +695,53 @@ pub fn run_dot_dc(path: &Path, output: Option<&Path>, tol: &Tolerances, quiet: b
         });
         v
     };
+    // The table and the picture of the points computed, with the reason
+    // they stop early, if they do.
+    let write = |points: &[SweepPoint], partial: Option<&str>| -> CmdResult {
+        write_points(
+            out,
+            format,
+            &title,
+            first,
+            &names,
+            Some(last),
+            points,
+            &row,
+            partial,
+        )?;
+        if let Some(o) = plot_out {
+            let t = match partial {
+                Some(p) => format!("{title} — partial: {p}"),
+                None => title.clone(),
+            };
+            crate::plot::write(o, &dot_dc_fig(t, c, &source, kind, points, &row))?;
+        }
+        Ok(())
+    };
+    let file = path.display().to_string();
+    let table_to_stdout = output.is_none_or(|p| p.as_os_str() == "-");
     let (res, seen, broke) = run_sweep(c, &spec, tol.solver.backend(), quiet);
     let r = match res {
         Ok(r) => r,
         Err(e) => {
             let why = format!("the .dc sweep failed after {} points", seen.len());
             if !seen.is_empty() {
-                write_points(
-                    out,
-                    format,
-                    &title,
-                    first,
-                    &names,
-                    Some(last),
-                    &seen,
-                    &row,
-                    Some(&why),
-                )?;
+                write(&seen, Some(&why))?;
+            }
+            if to.json {
+                let doc = failure_json("dc", &file, &output_name(output), &why, &e, &seen);
+                emit_doc(&doc, table_to_stdout)?;
             }
             return Err(dc_failure(c, e, "the .dc sweep"));
         }
     };
     let partial = broke.then(|| format!("interrupted after {} points", r.points.len()));
-    write_points(
-        out,
-        format,
-        &title,
-        first,
-        &names,
-        Some(last),
-        &r.points,
-        &row,
-        partial.as_deref(),
-    )?;
-
-    if !quiet {
+    write(&r.points, partial.as_deref())?;
+    if to.json {
+        let mut j = summary_json("dc", &file, &output_name(output), partial.clone(), c, &r);
+        j["source"] = serde_json::json!(source);
+        emit_doc(&j, table_to_stdout)?;
+    } else if !quiet {
         eprint!("{}", summary(&r, &format!(".dc {source}")));
         eprint!("{}", pin_notes(c, &r.first));
         for f in &r.folds {

@@ -26,6 +26,9 @@ struct Summary<'a> {
     output: String,
     /// Why the rows stop early (interrupted, diverged), or null.
     partial: Option<String>,
+    /// What stopped the run early (docs/output.md); absent when it completed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<serde_json::Value>,
     /// Rows written to the output.
     rows_written: usize,
     tstart: f64,
@@ -195,8 +198,23 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     } else {
         // With the waveforms at t = 0, as SPICE's transient operating point.
         let c0 = c.sources_at(0.0, tstep, tstop);
-        let op = sncircuit_solve::op::operating_point(&c0, a.tol.solver.backend())
-            .map_err(|e| dc_failure(&c0, e, "the initial operating point"))?;
+        let op = match sncircuit_solve::op::operating_point(&c0, a.tol.solver.backend()) {
+            Ok(op) => op,
+            Err(e) => {
+                if a.json {
+                    let doc = failure_json(
+                        &a,
+                        super::op::partial_reason(&e, "the initial operating point"),
+                        super::op::error_json(&e),
+                        0,
+                        (tstart, tstop, f64::NAN),
+                        serde_json::Value::Null,
+                    );
+                    emit_json(&a, &doc)?;
+                }
+                return Err(dc_failure(&c0, e, "the initial operating point"));
+            }
+        };
         (op.potentials, "DC operating point")
     };
     let spec = TranSpec {
@@ -281,6 +299,16 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     let r = match result {
         Ok(r) => r,
         Err(e) => {
+            let (kind, time, step, steps) = match &e {
+                TranError::StepTooSmall { time, step, .. } => {
+                    ("step-too-small", *time, *step, None)
+                }
+                TranError::StepLimit {
+                    time, step, steps, ..
+                } => ("step-limit", *time, *step, Some(*steps)),
+                _ => ("failed", last_time, f64::NAN, None),
+            };
+            let message = e.to_string();
             let (why, msg) = match e {
                 TranError::StepTooSmall {
                     time, step, detail, ..
@@ -301,6 +329,21 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
             if n > 0 {
                 table.finish(Some(&why))?;
                 draw(plot_rows, Some(&why))?;
+            }
+            if a.json {
+                let doc = failure_json(
+                    &a,
+                    why.clone(),
+                    serde_json::json!({"kind": kind, "message": message, "time": finite(time)}),
+                    n,
+                    (tstart, tstop, last_time),
+                    serde_json::json!({
+                        "rows": n,
+                        "steps_attempted": steps,
+                        "last_step": finite(step),
+                    }),
+                );
+                emit_json(&a, &doc)?;
             }
             let note = if n > 0 {
                 format!(
@@ -323,7 +366,33 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     let rows_written = table.points();
     table.finish(partial.as_deref())?;
     draw(plot_rows, partial.as_deref())?;
-    let mut summary = summarize(c, &a, &r, tstart, tstop, how, partial.clone(), rows_written);
+    let error = match &r.stop {
+        Stop::Interrupted { time } => Some(serde_json::json!({
+            "kind": "interrupted",
+            "message": format!("interrupted (SIGINT/SIGTERM) at t = {}", num(*time)),
+            "time": time,
+        })),
+        Stop::Diverged { time, .. } => Some(serde_json::json!({
+            "kind": "diverged",
+            "message": format!(
+                "the network diverged at t = {} (potentials beyond ±{})",
+                num(*time),
+                num(c.options.divergence)
+            ),
+            "time": time,
+        })),
+        _ => None,
+    };
+    let mut summary = summarize(
+        c,
+        &a,
+        &r,
+        tstart,
+        tstop,
+        how,
+        (partial.clone(), error),
+        rows_written,
+    );
     if partial.is_some() {
         summary.0.push_str(&format!(
             "  partial: {} rows written, marked partial in the output\n",
@@ -402,7 +471,7 @@ fn summarize(
     tstart: f64,
     tstop: f64,
     how: &'static str,
-    partial: Option<String>,
+    (partial, error): (Option<String>, Option<serde_json::Value>),
     rows_written: usize,
 ) -> (String, String) {
     let tol = c.options.cluster_tol;
@@ -510,6 +579,7 @@ fn summarize(
             .map(|p| p.display().to_string())
             .unwrap_or_else(|| "-".into()),
         partial,
+        error,
         rows_written,
         tstart,
         tstop,
@@ -542,4 +612,49 @@ fn summarize(
     let mut js = serde_json::to_string_pretty(&j).expect("serialisable");
     js.push('\n');
     (s, js)
+}
+
+/// A number for JSON: null when not finite (serde_json writes NaN as null
+/// anyway; this makes it explicit).
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// The JSON document of a transient that failed (docs/output.md): the
+/// summary's identifying fields, `partial` (why), `error` (`kind`,
+/// `message`, `time`), the rows written and the counters known so far.
+fn failure_json(
+    a: &TranArgs,
+    partial: String,
+    error: serde_json::Value,
+    rows_written: usize,
+    (tstart, tstop, final_time): (f64, f64, f64),
+    stats: serde_json::Value,
+) -> serde_json::Value {
+    serde_json::json!({
+        "schema_version": crate::out::SCHEMA_VERSION,
+        "command": "tran",
+        "file": a.netlist.display().to_string(),
+        "output": a.output.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "-".into()),
+        "partial": partial,
+        "error": error,
+        "rows_written": rows_written,
+        "tstart": tstart,
+        "tstop": tstop,
+        "final_time": finite(final_time),
+        "stats": stats,
+    })
+}
+
+/// Writes a JSON document where the summary goes: standard output when the
+/// table goes to a file, else standard error.
+fn emit_json(a: &TranArgs, doc: &serde_json::Value) -> CmdResult {
+    let mut t = serde_json::to_string_pretty(doc).expect("serialisable");
+    t.push('\n');
+    if a.output.as_ref().is_some_and(|p| p.as_os_str() != "-") {
+        emit(None, t.as_bytes())
+    } else {
+        eprint!("{t}");
+        Ok(())
+    }
 }
