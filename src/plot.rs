@@ -19,6 +19,7 @@
 //!   fails shaded red (for the `analyze` command).
 
 use crate::out::Failure;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use sncircuit_analysis::clusters;
@@ -159,24 +160,65 @@ fn stride(n: usize, max: usize) -> usize {
     n.div_ceil(max).max(1)
 }
 
-fn draw_sweep<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &SweepFig) -> Res {
-    root.fill(&WHITE).map_err(e)?;
-    let (x0, x1) = range(f.zeta.iter());
-    let (y0, y1) = range(f.mu.iter().chain(f.folds.iter().map(|p| &p.1)));
-    let mut ch = ChartBuilder::on(root)
-        .caption(&f.title, (FAMILY, 22))
+/// The frame of a chart: caption, ranges, axis labels and the space for
+/// the y axis's tick labels and right of the plot (the transient's cluster
+/// labels live there).
+struct Frame<'a> {
+    /// None: no caption (a lower panel).
+    title: Option<&'a str>,
+    x: (f64, f64),
+    y: (f64, f64),
+    x_desc: &'a str,
+    y_desc: &'a str,
+    y_area: u32,
+    right: u32,
+}
+
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The chart and its mesh, the same for every figure: an 18-pixel margin,
+/// 50 pixels for the x tick labels, the fonts of [`FAMILY`].
+fn chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    f: &Frame<'_>,
+) -> Result<Chart<'a, DB>, String> {
+    let mut b = ChartBuilder::on(root);
+    if let Some(t) = f.title {
+        b.caption(t, (FAMILY, 22));
+    }
+    let mut ch = b
         .margin(18)
         .x_label_area_size(50)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x0..x1, y0..y1)
+        .y_label_area_size(f.y_area)
+        .margin_right(f.right)
+        .build_cartesian_2d(f.x.0..f.x.1, f.y.0..f.y.1)
         .map_err(e)?;
     ch.configure_mesh()
-        .x_desc(&f.x_label)
-        .y_desc(&f.y_label)
+        .x_desc(f.x_desc)
+        .y_desc(f.y_desc)
         .label_style((FAMILY, 15))
         .axis_desc_style((FAMILY, 17))
         .draw()
         .map_err(e)?;
+    Ok(ch)
+}
+
+fn draw_sweep<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &SweepFig) -> Res {
+    root.fill(&WHITE).map_err(e)?;
+    let (x0, x1) = range(f.zeta.iter());
+    let (y0, y1) = range(f.mu.iter().chain(f.folds.iter().map(|p| &p.1)));
+    let mut ch = chart(
+        root,
+        &Frame {
+            title: Some(&f.title),
+            x: (x0, x1),
+            y: (y0, y1),
+            x_desc: &f.x_label,
+            y_desc: &f.y_label,
+            y_area: 90,
+            right: 18,
+        },
+    )?;
     let nb = f.branch.iter().copied().max().unwrap_or(0) + 1;
     for b in 0..nb {
         // A branch runs from the fold before it to the fold after it.
@@ -279,21 +321,18 @@ fn tran_panel<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) ->
     if nstride > 1 {
         title.push_str(&format!(" ({} of {n} nodes drawn)", shown.len()));
     }
-    let mut ch = ChartBuilder::on(root)
-        .caption(&title, (FAMILY, 22))
-        .margin(18)
-        .x_label_area_size(50)
-        .y_label_area_size(80)
-        .margin_right(if cl.len() <= 12 { 150 } else { 18 })
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(e)?;
-    ch.configure_mesh()
-        .x_desc(f.x_label.as_deref().unwrap_or("time t (s)"))
-        .y_desc(f.y_label.as_deref().unwrap_or("node potential y (V)"))
-        .label_style((FAMILY, 15))
-        .axis_desc_style((FAMILY, 17))
-        .draw()
-        .map_err(e)?;
+    let mut ch = chart(
+        root,
+        &Frame {
+            title: Some(&title),
+            x: (x0, x1),
+            y: (y0, y1),
+            x_desc: f.x_label.as_deref().unwrap_or("time t (s)"),
+            y_desc: f.y_label.as_deref().unwrap_or("node potential y (V)"),
+            y_area: 80,
+            right: if cl.len() <= 12 { 150 } else { 18 },
+        },
+    )?;
     let width = if shown.len() > 50 { 1 } else { 2 };
     for &i in &shown {
         let c = color(of[i]);
@@ -428,20 +467,18 @@ fn draw_dc<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &DcFig) -> Res 
         .map(|t| t.last().copied().unwrap_or(f64::NAN))
         .collect();
     let few = clusters(&finals, f.cluster_tol).len() <= 12;
-    let mut ch = ChartBuilder::on(&bottom)
-        .margin(18)
-        .x_label_area_size(50)
-        .y_label_area_size(80)
-        .margin_right(if few { 150 } else { 18 })
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(e)?;
-    ch.configure_mesh()
-        .x_desc(&f.x_label)
-        .y_desc(&f.response_label)
-        .label_style((FAMILY, 15))
-        .axis_desc_style((FAMILY, 17))
-        .draw()
-        .map_err(e)?;
+    let mut ch = chart(
+        &bottom,
+        &Frame {
+            title: None,
+            x: (x0, x1),
+            y: (y0, y1),
+            x_desc: &f.x_label,
+            y_desc: &f.response_label,
+            y_area: 80,
+            right: if few { 150 } else { 18 },
+        },
+    )?;
     let c = color(0);
     let pts: Vec<(f64, f64)> = f
         .values
@@ -475,20 +512,18 @@ fn draw_criterion<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Criteri
     let neg: Vec<f64> = f.psik.iter().map(|v| -v).collect();
     let (x0, x1) = range(f.zeta.iter());
     let (y0, y1) = range(f.psibar.iter().chain(&neg));
-    let mut ch = ChartBuilder::on(root)
-        .caption(&f.title, (FAMILY, 22))
-        .margin(18)
-        .x_label_area_size(50)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(e)?;
-    ch.configure_mesh()
-        .x_desc("ζ, the tension of edge k (V)")
-        .y_desc("flow (A)")
-        .label_style((FAMILY, 15))
-        .axis_desc_style((FAMILY, 17))
-        .draw()
-        .map_err(e)?;
+    let mut ch = chart(
+        root,
+        &Frame {
+            title: Some(&f.title),
+            x: (x0, x1),
+            y: (y0, y1),
+            x_desc: "ζ, the tension of edge k (V)",
+            y_desc: "flow (A)",
+            y_area: 90,
+            right: 18,
+        },
+    )?;
     let good = RGBColor(44, 160, 44);
     let badc = RGBColor(214, 39, 40);
     let holds = criterion_signs(&f.zeta, &f.psibar, &f.psik);

@@ -131,35 +131,66 @@ fn run_sweep(
     (r, seen, broke)
 }
 
-/// Writes sweep points as a table (CSV or rawfile).
-#[allow(clippy::too_many_arguments)]
-fn write_points(
-    out: Output,
+/// The outputs of a sweep, opened before it runs: the table (CSV or
+/// rawfile) and, with `--plot`, the picture.
+struct Outputs {
+    table: Output,
     format: Format,
-    title: &str,
+    plot: Option<Output>,
+    title: String,
+}
+
+/// The columns of a sweep's table: the leading ones, a `V(node)` per name,
+/// an optional last one, then `branch` when the sweep folds.
+struct Cols<'a> {
     first: Vec<Column>,
-    nodes: &[String],
+    nodes: &'a [String],
     last: Option<Column>,
-    points: &[SweepPoint],
-    row: &dyn Fn(usize, &SweepPoint) -> Vec<f64>,
-    partial: Option<&str>,
-) -> CmdResult {
-    let folded = points.iter().any(|p| p.branch > 0);
-    let mut cols = first;
-    cols.extend(nodes.iter().map(|n| Column::node(n)));
-    cols.extend(last);
-    if folded {
-        cols.push(Column::new("branch", "branch", VarType::NoType));
-    }
-    let mut t = Table::start(out, format, title, "DC transfer characteristic", &cols)?;
-    for (k, p) in points.iter().enumerate() {
-        let mut v = row(k, p);
+}
+
+impl Outputs {
+    /// Writes the points as a table (`partial`: the reason they stop early)
+    /// and, with `--plot`, the picture `fig` draws with the given title
+    /// (the table's, with `— partial: REASON` when partial).
+    fn write(
+        self,
+        cols: Cols<'_>,
+        points: &[SweepPoint],
+        row: &dyn Fn(usize, &SweepPoint) -> Vec<f64>,
+        partial: Option<&str>,
+        fig: &dyn Fn(String) -> Figure,
+    ) -> CmdResult {
+        let folded = points.iter().any(|p| p.branch > 0);
+        let mut c = cols.first;
+        c.extend(cols.nodes.iter().map(|n| Column::node(n)));
+        c.extend(cols.last);
         if folded {
-            v.push(p.branch as f64);
+            c.push(Column::new("branch", "branch", VarType::NoType));
         }
-        t.row(&v)?;
+        let mut t = Table::start(
+            self.table,
+            self.format,
+            &self.title,
+            "DC transfer characteristic",
+            &c,
+        )?;
+        for (k, p) in points.iter().enumerate() {
+            let mut v = row(k, p);
+            if folded {
+                v.push(p.branch as f64);
+            }
+            t.row(&v)?;
+        }
+        t.finish(partial)?;
+        if let Some(o) = self.plot {
+            let title = match partial {
+                Some(p) => format!("{} — partial: {p}", self.title),
+                None => self.title,
+            };
+            crate::plot::write(o, &fig(title))?;
+        }
+        Ok(())
     }
-    t.finish(partial)
 }
 
 fn sweep_fig(
@@ -356,8 +387,12 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
         Some(p) => Some(Output::open(Some(p), &inputs)?),
         None => None,
     };
-    let format = Format::of(a.output.as_deref(), a.view.raw_format);
-    let title = format!("sncircuit dc sweep {} {}", a.p, a.q);
+    let outs = Outputs {
+        table: out,
+        format: Format::of(a.output.as_deref(), a.view.raw_format),
+        plot: plot_out,
+        title: format!("sncircuit dc sweep {} {}", a.p, a.q),
+    };
     let node_names: Vec<String> = a.nodes.iter().map(|n| n.to_ascii_lowercase()).collect();
     let first_cols = vec![
         Column::new("zeta", "zeta", VarType::Voltage),
@@ -379,29 +414,17 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
             let n = seen.len();
             // Nothing computed: nothing written (an existing file is kept).
             if n > 0 {
-                write_points(
-                    out,
-                    format,
-                    &title,
-                    first_cols,
-                    &node_names,
-                    None,
+                outs.write(
+                    Cols {
+                        first: first_cols,
+                        nodes: &node_names,
+                        last: None,
+                    },
                     &seen,
                     &row,
                     Some(&why),
+                    &|t| sweep_fig(t, &seen, &[], &x_label, y_label),
                 )?;
-                if let Some(o) = plot_out {
-                    crate::plot::write(
-                        o,
-                        &sweep_fig(
-                            format!("{title} — partial: {why}"),
-                            &seen,
-                            &[],
-                            &x_label,
-                            y_label,
-                        ),
-                    )?;
-                }
             }
             if a.json {
                 let doc = failure_json(
@@ -516,24 +539,17 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
             model_stdout = Some(model.card);
         }
     }
-    write_points(
-        out,
-        format,
-        &title,
-        first_cols,
-        &node_names,
-        None,
+    outs.write(
+        Cols {
+            first: first_cols,
+            nodes: &node_names,
+            last: None,
+        },
         &r.points,
         &row_certified,
         partial.as_deref(),
+        &|t| sweep_fig(t, &r.points, &folds, &x_label, y_label),
     )?;
-    if let Some(o) = plot_out {
-        let t = match &partial {
-            Some(p) => format!("{title} — partial: {p}"),
-            None => title.clone(),
-        };
-        crate::plot::write(o, &sweep_fig(t, &r.points, &folds, &x_label, y_label))?;
-    }
     if let Some(card) = model_stdout {
         emit(None, card.as_bytes())?;
     }
@@ -662,8 +678,12 @@ pub fn run_dot_dc(path: &Path, to: DotDcOut<'_>, tol: &Tolerances, quiet: bool) 
         values,
         record: (0..c.nodes.len()).collect(),
     };
-    let format = Format::of(output, to.view.raw_format);
-    let title = format!("sncircuit dc {}", path.display());
+    let outs = Outputs {
+        table: out,
+        format: Format::of(output, to.view.raw_format),
+        plot: plot_out,
+        title: format!("sncircuit dc {}", path.display()),
+    };
     let first = vec![Column::new(
         source.clone(),
         format!("{}-sweep", source.to_ascii_lowercase()),
@@ -698,25 +718,17 @@ pub fn run_dot_dc(path: &Path, to: DotDcOut<'_>, tol: &Tolerances, quiet: bool) 
     // The table and the picture of the points computed, with the reason
     // they stop early, if they do.
     let write = |points: &[SweepPoint], partial: Option<&str>| -> CmdResult {
-        write_points(
-            out,
-            format,
-            &title,
-            first,
-            &names,
-            Some(last),
+        outs.write(
+            Cols {
+                first,
+                nodes: &names,
+                last: Some(last),
+            },
             points,
             &row,
             partial,
-        )?;
-        if let Some(o) = plot_out {
-            let t = match partial {
-                Some(p) => format!("{title} — partial: {p}"),
-                None => title.clone(),
-            };
-            crate::plot::write(o, &dot_dc_fig(t, c, &source, kind, points, &row))?;
-        }
-        Ok(())
+            &|t| dot_dc_fig(t, c, &source, kind, points, &row),
+        )
     };
     let file = path.display().to_string();
     let table_to_stdout = output.is_none_or(|p| p.as_os_str() == "-");
