@@ -12,11 +12,14 @@
 //!   cluster its final value falls in (the legend and the right-hand labels
 //!   name clusters, not nodes, so 100+ traces stay readable), the agreement
 //!   value drawn when there is one cluster.
+//! - [`DcFig`]: a `.dc` sweep, the node potentials against the swept value
+//!   (labelled by clusters like a transient) over the source's response.
 //! - [`CriterionFig`]: ψ̄(ζ) against −ψ_k̂(ζ) with the region where the
 //!   paper's criterion (ψ_k̂(ζ) + ψ̄(ζ))·ζ ≥ 0 holds shaded green and where it
 //!   fails shaded red (for the `analyze` command).
 
 use crate::out::Failure;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use sncircuit_analysis::clusters;
@@ -65,6 +68,31 @@ pub struct TranFig {
     /// Axis labels (default: time in s, potential in V).
     pub x_label: Option<String>,
     pub y_label: Option<String>,
+    /// The traces are a DC sweep's, not a transient's: one cluster of end
+    /// values is not called agreement.
+    pub sweep_end: bool,
+}
+
+/// A `.dc` sweep (`dc NETLIST`): the node potentials against the swept
+/// source's value (clusters of their values at the sweep's end labelled,
+/// as for a transient), and below them the source's current (voltage
+/// source) or voltage (current source) — the columns of the table.
+#[derive(Debug, Clone, Default)]
+pub struct DcFig {
+    pub title: String,
+    /// The swept value's axis label, with its unit.
+    pub x_label: String,
+    pub values: Vec<f64>,
+    pub names: Vec<String>,
+    /// One trace per node, aligned with `values`.
+    pub traces: Vec<Vec<f64>>,
+    /// Cluster tolerance (V) for the values at the sweep's end.
+    pub cluster_tol: f64,
+    /// The response's axis label, with its unit (`I(V1) (A)`, `V(I1) (V)`).
+    pub response_label: String,
+    /// What the response is, for the legend.
+    pub response_desc: String,
+    pub response: Vec<f64>,
 }
 
 /// ψ̄ against −ψ_k̂: the criterion of the paper's Theorem 2 / Corollary for
@@ -84,6 +112,7 @@ pub enum Figure {
     Sweep(SweepFig),
     Tran(TranFig),
     Criterion(CriterionFig),
+    Dc(DcFig),
 }
 
 type Res = Result<(), String>;
@@ -131,24 +160,65 @@ fn stride(n: usize, max: usize) -> usize {
     n.div_ceil(max).max(1)
 }
 
-fn draw_sweep<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &SweepFig) -> Res {
-    root.fill(&WHITE).map_err(e)?;
-    let (x0, x1) = range(f.zeta.iter());
-    let (y0, y1) = range(f.mu.iter().chain(f.folds.iter().map(|p| &p.1)));
-    let mut ch = ChartBuilder::on(root)
-        .caption(&f.title, (FAMILY, 22))
+/// The frame of a chart: caption, ranges, axis labels and the space for
+/// the y axis's tick labels and right of the plot (the transient's cluster
+/// labels live there).
+struct Frame<'a> {
+    /// None: no caption (a lower panel).
+    title: Option<&'a str>,
+    x: (f64, f64),
+    y: (f64, f64),
+    x_desc: &'a str,
+    y_desc: &'a str,
+    y_area: u32,
+    right: u32,
+}
+
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The chart and its mesh, the same for every figure: an 18-pixel margin,
+/// 50 pixels for the x tick labels, the fonts of [`FAMILY`].
+fn chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    f: &Frame<'_>,
+) -> Result<Chart<'a, DB>, String> {
+    let mut b = ChartBuilder::on(root);
+    if let Some(t) = f.title {
+        b.caption(t, (FAMILY, 22));
+    }
+    let mut ch = b
         .margin(18)
         .x_label_area_size(50)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x0..x1, y0..y1)
+        .y_label_area_size(f.y_area)
+        .margin_right(f.right)
+        .build_cartesian_2d(f.x.0..f.x.1, f.y.0..f.y.1)
         .map_err(e)?;
     ch.configure_mesh()
-        .x_desc(&f.x_label)
-        .y_desc(&f.y_label)
+        .x_desc(f.x_desc)
+        .y_desc(f.y_desc)
         .label_style((FAMILY, 15))
         .axis_desc_style((FAMILY, 17))
         .draw()
         .map_err(e)?;
+    Ok(ch)
+}
+
+fn draw_sweep<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &SweepFig) -> Res {
+    root.fill(&WHITE).map_err(e)?;
+    let (x0, x1) = range(f.zeta.iter());
+    let (y0, y1) = range(f.mu.iter().chain(f.folds.iter().map(|p| &p.1)));
+    let mut ch = chart(
+        root,
+        &Frame {
+            title: Some(&f.title),
+            x: (x0, x1),
+            y: (y0, y1),
+            x_desc: &f.x_label,
+            y_desc: &f.y_label,
+            y_area: 90,
+            right: 18,
+        },
+    )?;
     let nb = f.branch.iter().copied().max().unwrap_or(0) + 1;
     for b in 0..nb {
         // A branch runs from the fold before it to the fold after it.
@@ -222,6 +292,13 @@ fn short(x: f64) -> String {
 
 fn draw_tran<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) -> Res {
     root.fill(&WHITE).map_err(e)?;
+    tran_panel(root, f)?;
+    root.present().map_err(e)
+}
+
+/// The traces of `f` on `root` (an area whose top left corner is the
+/// picture's: the cluster labels are placed in picture coordinates).
+fn tran_panel<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) -> Res {
     let n = f.traces.len();
     let finals: Vec<f64> = f
         .traces
@@ -244,21 +321,18 @@ fn draw_tran<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) -> 
     if nstride > 1 {
         title.push_str(&format!(" ({} of {n} nodes drawn)", shown.len()));
     }
-    let mut ch = ChartBuilder::on(root)
-        .caption(&title, (FAMILY, 22))
-        .margin(18)
-        .x_label_area_size(50)
-        .y_label_area_size(80)
-        .margin_right(if cl.len() <= 12 { 150 } else { 18 })
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(e)?;
-    ch.configure_mesh()
-        .x_desc(f.x_label.as_deref().unwrap_or("time t (s)"))
-        .y_desc(f.y_label.as_deref().unwrap_or("node potential y (V)"))
-        .label_style((FAMILY, 15))
-        .axis_desc_style((FAMILY, 17))
-        .draw()
-        .map_err(e)?;
+    let mut ch = chart(
+        root,
+        &Frame {
+            title: Some(&title),
+            x: (x0, x1),
+            y: (y0, y1),
+            x_desc: f.x_label.as_deref().unwrap_or("time t (s)"),
+            y_desc: f.y_label.as_deref().unwrap_or("node potential y (V)"),
+            y_area: 80,
+            right: if cl.len() <= 12 { 150 } else { 18 },
+        },
+    )?;
     let width = if shown.len() > 50 { 1 } else { 2 };
     for &i in &shown {
         let c = color(of[i]);
@@ -285,7 +359,14 @@ fn draw_tran<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) -> 
             .map(|&i| f.names[i].as_str())
             .collect();
         let more = if c.nodes.len() > 4 { ", …" } else { "" };
-        let label = if cl.len() == 1 {
+        let label = if cl.len() == 1 && f.sweep_end {
+            format!(
+                "all {} node{} end at {} V",
+                c.nodes.len(),
+                if c.nodes.len() == 1 { "" } else { "s" },
+                short(c.value)
+            )
+        } else if cl.len() == 1 {
             format!(
                 "agreement: all {} nodes → {} V",
                 c.nodes.len(),
@@ -338,7 +419,9 @@ fn draw_tran<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) -> 
                 _ => py,
             };
             last_y = Some(py);
-            let text = if cl.len() == 1 {
+            let text = if cl.len() == 1 && f.sweep_end {
+                format!("{} V", short(c.value))
+            } else if cl.len() == 1 {
                 format!("agreement {} V", short(c.value))
             } else {
                 format!("C{} {} V", k + 1, short(c.value))
@@ -357,6 +440,69 @@ fn draw_tran<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &TranFig) -> 
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK)
         .draw()
+        .map_err(e)
+}
+
+fn draw_dc<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &DcFig) -> Res {
+    root.fill(&WHITE).map_err(e)?;
+    let (top, bottom) = root.split_vertically((H as f64 * 0.64) as u32);
+    let tf = TranFig {
+        title: f.title.clone(),
+        times: f.values.clone(),
+        names: f.names.clone(),
+        traces: f.traces.clone(),
+        cluster_tol: f.cluster_tol,
+        x_label: Some(f.x_label.clone()),
+        y_label: Some("node potential (V)".into()),
+        sweep_end: true,
+    };
+    tran_panel(&top, &tf)?;
+    let (x0, x1) = range(f.values.iter());
+    let (y0, y1) = range(f.response.iter());
+    // The same x extent as the panel above (its right margin holds the
+    // cluster labels when there are few clusters).
+    let finals: Vec<f64> = f
+        .traces
+        .iter()
+        .map(|t| t.last().copied().unwrap_or(f64::NAN))
+        .collect();
+    let few = clusters(&finals, f.cluster_tol).len() <= 12;
+    let mut ch = chart(
+        &bottom,
+        &Frame {
+            title: None,
+            x: (x0, x1),
+            y: (y0, y1),
+            x_desc: &f.x_label,
+            y_desc: &f.response_label,
+            y_area: 80,
+            right: if few { 150 } else { 18 },
+        },
+    )?;
+    let c = color(0);
+    let pts: Vec<(f64, f64)> = f
+        .values
+        .iter()
+        .zip(&f.response)
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .map(|(x, y)| (*x, *y))
+        .collect();
+    ch.draw_series(LineSeries::new(pts, c.stroke_width(2)))
+        .map_err(e)?
+        .label(f.response_desc.clone())
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
+    // The legend in the corner the curve leaves free.
+    let rising = f.response.first() <= f.response.last();
+    ch.configure_series_labels()
+        .position(if rising {
+            SeriesLabelPosition::UpperLeft
+        } else {
+            SeriesLabelPosition::LowerLeft
+        })
+        .label_font((FAMILY, 14))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()
         .map_err(e)?;
     root.present().map_err(e)
 }
@@ -366,20 +512,18 @@ fn draw_criterion<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Criteri
     let neg: Vec<f64> = f.psik.iter().map(|v| -v).collect();
     let (x0, x1) = range(f.zeta.iter());
     let (y0, y1) = range(f.psibar.iter().chain(&neg));
-    let mut ch = ChartBuilder::on(root)
-        .caption(&f.title, (FAMILY, 22))
-        .margin(18)
-        .x_label_area_size(50)
-        .y_label_area_size(90)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(e)?;
-    ch.configure_mesh()
-        .x_desc("ζ, the tension of edge k (V)")
-        .y_desc("flow (A)")
-        .label_style((FAMILY, 15))
-        .axis_desc_style((FAMILY, 17))
-        .draw()
-        .map_err(e)?;
+    let mut ch = chart(
+        root,
+        &Frame {
+            title: Some(&f.title),
+            x: (x0, x1),
+            y: (y0, y1),
+            x_desc: "ζ, the tension of edge k (V)",
+            y_desc: "flow (A)",
+            y_area: 90,
+            right: 18,
+        },
+    )?;
     let good = RGBColor(44, 160, 44);
     let badc = RGBColor(214, 39, 40);
     let holds = criterion_signs(&f.zeta, &f.psibar, &f.psik);
@@ -464,6 +608,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure) -> Res 
         Figure::Sweep(f) => draw_sweep(root, f),
         Figure::Tran(f) => draw_tran(root, f),
         Figure::Criterion(f) => draw_criterion(root, f),
+        Figure::Dc(f) => draw_dc(root, f),
     }
 }
 
