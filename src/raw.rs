@@ -28,7 +28,9 @@ pub enum VarType {
 }
 
 impl VarType {
-    fn name(self) -> &'static str {
+    /// The type's name in a rawfile's `Variables:` section (and in the
+    /// JSON summaries).
+    pub fn name(self) -> &'static str {
         match self {
             VarType::Time => "time",
             VarType::Voltage => "voltage",
@@ -68,6 +70,16 @@ impl Column {
             format!("V({name})"),
             format!("v({})", name.to_ascii_lowercase()),
             VarType::Voltage,
+        )
+    }
+    /// `I(name)` in the CSV, `i(name)` in the rawfile, typed `current`: the
+    /// branch current of voltage source `name` (as `dc NETLIST` and ngspice
+    /// name it).
+    pub fn current(name: &str) -> Column {
+        Column::new(
+            format!("I({name})"),
+            format!("i({})", name.to_ascii_lowercase()),
+            VarType::Current,
         )
     }
 }

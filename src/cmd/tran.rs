@@ -9,10 +9,13 @@ use crate::raw::{Column, Format, Table, VarType};
 use serde::Serialize;
 use sncircuit_analysis::{clusters, Cluster};
 use sncircuit_model::family::num;
+use sncircuit_model::measure::{Kind, Measure, Probe};
 use sncircuit_model::{Analysis, Circuit};
 use sncircuit_solve::tran::{
-    transient_observed, ChargeBalance, Sample, Stop, TranError, TranResult, TranSpec, TranStats,
+    transient_stepped, ChargeBalance, Sample, Step, Stop, TranError, TranResult, TranSpec,
+    TranStats,
 };
+use std::cell::RefCell;
 use std::fmt::Write as _;
 use std::ops::ControlFlow;
 
@@ -43,6 +46,24 @@ struct Summary<'a> {
     charge_drift_relative: f64,
     initial_state: &'static str,
     stats: &'a TranStats,
+    /// The table's columns after `time`, with their rawfile types.
+    columns: Vec<OutColumn>,
+    /// The `I(vname)` columns' values at the final time (A, SPICE sign).
+    final_currents: Vec<(String, f64)>,
+}
+
+/// docs/output.md: an output column and its type (`voltage`, `current`).
+#[derive(Serialize)]
+struct OutColumn {
+    name: String,
+    #[serde(rename = "type")]
+    kind: &'static str,
+}
+
+/// The columns part of the JSON summary.
+struct ColumnsOut {
+    columns: Vec<OutColumn>,
+    final_currents: Vec<(String, f64)>,
 }
 
 #[derive(Serialize)]
@@ -132,34 +153,27 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
             )));
         }
     }
-    let mut record = Vec::new();
-    for n in &a.nodes {
-        match c.node(n) {
-            Some(k) => record.push(k),
-            None => {
-                return Err(Failure::Input(format!(
-                    "error: --nodes: no node named `{n}`\n"
-                )))
-            }
-        }
-    }
-    if record.is_empty() {
-        // `.save`/`.print` choose the columns when --nodes does not.
-        record = if c.saves.is_empty() {
-            (0..c.nodes.len()).collect()
-        } else {
-            c.saves.clone()
-        };
-    }
-    // `.meas` may need nodes that are not written: recorded after them.
-    let written = record.len();
-    for m in &c.measures {
-        for k in measure_nodes(m) {
+    let outs = columns(c, &a.nodes)?;
+    // The sampler records the voltage columns' nodes; currents come from
+    // the accepted steps (interpolated onto the rows).
+    let mut record: Vec<usize> = Vec::new();
+    for p in &outs {
+        if let Some(k) = p.pos {
             if !record.contains(&k) {
                 record.push(k);
             }
         }
     }
+    let written = outs.len();
+    let sources: Vec<ColSource> = outs
+        .iter()
+        .map(|p| match (p.current, p.pos) {
+            (Some(s), _) => ColSource::Current(s),
+            (None, Some(k)) => ColSource::Row(record.iter().position(|&x| x == k).unwrap_or(0)),
+            (None, None) => ColSource::Row(0),
+        })
+        .collect();
+    let currents_needed = outs.iter().any(|p| p.current.is_some());
     // Every output is opened (checked) before the work starts.
     let inputs = crate::out::inputs(&l.parsed);
     let inputs: Vec<&std::path::Path> = inputs.iter().map(|p| p.as_path()).collect();
@@ -170,11 +184,10 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     };
     let format = Format::of(a.output.as_deref(), a.view.raw_format);
     let mut cols = vec![Column::new("time", "time", VarType::Time)];
-    cols.extend(
-        record[..written]
-            .iter()
-            .map(|&k| Column::node(&c.nodes[k].name)),
-    );
+    cols.extend(outs.iter().map(|p| match p.current {
+        Some(s) => Column::current(&c.vsources[s].name),
+        None => Column::node(&c.nodes[p.pos.unwrap_or(0)].name),
+    }));
     let mut table = Table::start(
         out,
         format,
@@ -219,17 +232,33 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     let mut write_error: Option<Failure> = None;
     let mut last_time = f64::NAN;
     let mut vals = Vec::with_capacity(written + 1);
-    // `.meas` reads every recorded sample (kept only when there are cards).
-    let mut meas_samples: (Vec<f64>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
+    // The branch currents at the last two accepted steps (for the rows
+    // between them), and `.meas`'s signals at every accepted step.
+    let branch = if currents_needed || c.measures.iter().any(reads_current) {
+        Some(
+            sncircuit_solve::branch::BranchCurrents::new(c).map_err(|e| {
+                Failure::Input(format!(
+                    "error: {e}
+"
+                ))
+            })?,
+        )
+    } else {
+        None
+    };
+    let steps = RefCell::new(Accepted::new(c, branch, tstart));
     let result = {
         let _polling = Polling::start();
+        let mut on_step = |s: Step<'_>| steps.borrow_mut().push(c, &s);
         let mut observe = |s: Sample<'_>| -> ControlFlow<()> {
             vals.clear();
             vals.push(s.time);
-            vals.extend_from_slice(&s.row[..written]);
-            if !c.measures.is_empty() {
-                meas_samples.0.push(s.time);
-                meas_samples.1.push(s.row.to_vec());
+            {
+                let st = steps.borrow();
+                vals.extend(sources.iter().map(|src| match *src {
+                    ColSource::Row(j) => s.row[j],
+                    ColSource::Current(k) => st.current_at(s.time, k),
+                }));
             }
             if let Err(e) = table.row(&vals) {
                 write_error = Some(e);
@@ -238,7 +267,7 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
             last_time = s.time;
             if let Some((t, tr)) = plot_rows.as_mut() {
                 t.push(s.time);
-                for (k, v) in s.row[..written].iter().enumerate() {
+                for (k, v) in vals[1..].iter().enumerate() {
                     tr[k].push(*v);
                 }
             }
@@ -250,7 +279,14 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
                 ControlFlow::Continue(())
             }
         };
-        transient_observed(c, &spec, a.tol.solver.backend(), Some(&mut observe))
+        let hook = c.measures.is_empty() && !currents_needed;
+        transient_stepped(
+            c,
+            &spec,
+            a.tol.solver.backend(),
+            Some(&mut observe),
+            if hook { None } else { Some(&mut on_step) },
+        )
     };
     pb.finish_and_clear();
     if let Some(e) = write_error {
@@ -265,9 +301,12 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
             let fig = Figure::Tran(TranFig {
                 title,
                 times,
-                names: record[..written]
+                names: outs
                     .iter()
-                    .map(|&k| c.nodes[k].name.clone())
+                    .map(|p| match p.current {
+                        Some(s) => format!("i({})", c.vsources[s].name),
+                        None => c.nodes[p.pos.unwrap_or(0)].name.clone(),
+                    })
                     .collect(),
                 traces,
                 cluster_tol: c.options.cluster_tol,
@@ -319,11 +358,36 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
         Stop::Diverged { time, .. } => Some(format!("diverged at t = {}", num(*time))),
         _ => None,
     };
-    let measured = measure(c, &record, &meas_samples.0, &meas_samples.1);
+    let steps = steps.into_inner();
+    let json_cols = ColumnsOut {
+        columns: cols[1..]
+            .iter()
+            .map(|k| OutColumn {
+                name: k.csv.clone(),
+                kind: k.kind.name(),
+            })
+            .collect(),
+        final_currents: outs
+            .iter()
+            .filter_map(|p| p.current)
+            .map(|s| (format!("I({})", c.vsources[s].name), steps.last.1[s]))
+            .collect(),
+    };
+    let measured = steps.measure(c);
     let rows_written = table.points();
     table.finish(partial.as_deref())?;
     draw(plot_rows, partial.as_deref())?;
-    let mut summary = summarize(c, &a, &r, tstart, tstop, how, partial.clone(), rows_written);
+    let mut summary = summarize(
+        c,
+        &a,
+        &r,
+        tstart,
+        tstop,
+        how,
+        partial.clone(),
+        rows_written,
+        json_cols,
+    );
     if partial.is_some() {
         summary.0.push_str(&format!(
             "  partial: {} rows written, marked partial in the output\n",
@@ -360,38 +424,194 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     Ok(())
 }
 
-/// The nodes a measurement reads.
-fn measure_nodes(m: &sncircuit_model::measure::Measure) -> Vec<usize> {
-    use sncircuit_model::measure::{Kind, Probe};
-    let p = |p: &Probe| [p.pos, p.neg].into_iter().flatten().collect::<Vec<usize>>();
+/// Where an output column's values come from: the sampler's row (a node
+/// voltage) or the branch currents of the accepted steps.
+#[derive(Debug, Clone, Copy)]
+enum ColSource {
+    Row(usize),
+    Current(usize),
+}
+
+/// The output columns: `--nodes` (node names, `v(node)` or `i(vname)`),
+/// else `.save`/`.print`, else every node in netlist order.
+fn columns(c: &Circuit, nodes: &[String]) -> Result<Vec<Probe>, Failure> {
+    let mut outs = Vec::new();
+    for n in nodes {
+        let t = n.trim();
+        let inner = |prefix: char| {
+            let l = t.to_ascii_lowercase();
+            l.strip_prefix(prefix)
+                .and_then(|r| r.strip_prefix('('))
+                .and_then(|r| r.strip_suffix(')'))
+                .map(|r| r.trim().to_string())
+        };
+        let p = if let Some(v) = inner('i') {
+            match c
+                .vsources
+                .iter()
+                .position(|s| s.name.eq_ignore_ascii_case(&v))
+            {
+                Some(s) => Probe::source_current(s),
+                None => {
+                    return Err(Failure::Input(format!(
+                        "error: --nodes: no voltage source named `{v}`\n  = help: i(…) reads the current through a voltage source (i(vin) for `Vin in 0 …`)\n"
+                    )))
+                }
+            }
+        } else {
+            let name = inner('v').unwrap_or_else(|| t.to_string());
+            match c.node(&name) {
+                Some(k) => Probe::node(k),
+                None => {
+                    return Err(Failure::Input(format!(
+                        "error: --nodes: no node named `{name}`\n"
+                    )))
+                }
+            }
+        };
+        if !outs.contains(&p) {
+            outs.push(p);
+        }
+    }
+    if outs.is_empty() {
+        outs = if c.saves.is_empty() {
+            (0..c.nodes.len()).map(Probe::node).collect()
+        } else {
+            c.saves.clone()
+        };
+    }
+    Ok(outs)
+}
+
+/// The probes a measurement reads.
+fn measure_probes(m: &Measure) -> Vec<Probe> {
     match &m.kind {
-        Kind::FindAt { probe, .. } | Kind::Stat { probe, .. } => p(probe),
-        Kind::When(c) => p(&c.probe),
-        Kind::TrigTarg { trig, targ } => [p(&trig.probe), p(&targ.probe)].concat(),
+        Kind::FindAt { probe, .. } | Kind::Stat { probe, .. } => vec![*probe],
+        Kind::When(c) => vec![c.probe],
+        Kind::TrigTarg { trig, targ } => vec![trig.probe, targ.probe],
     }
 }
 
-/// Evaluates the `.meas` cards on the recorded samples: one line each.
-fn measure(c: &Circuit, record: &[usize], times: &[f64], rows: &[Vec<f64>]) -> Vec<String> {
-    let col = |k: Option<usize>| -> Vec<f64> {
-        match k.and_then(|k| record.iter().position(|&x| x == k)) {
-            Some(j) => rows.iter().map(|row| row[j]).collect(),
-            None => vec![0.0; times.len()],
-        }
-    };
-    c.measures
-        .iter()
-        .map(|m| {
-            let signal = |p: &sncircuit_model::measure::Probe| -> Vec<f64> {
-                let (a, b) = (col(p.pos), col(p.neg));
-                a.iter().zip(&b).map(|(x, y)| x - y).collect()
-            };
-            match m.evaluate(times, &signal) {
-                Ok(v) => v.line(),
-                Err(why) => format!("{:<20}=  failed: {why}", m.name),
+fn reads_current(m: &Measure) -> bool {
+    measure_probes(m).iter().any(|p| p.current.is_some())
+}
+
+/// A signal `.meas` reads: a node voltage or a source current.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Signal {
+    Node(usize),
+    Current(usize),
+}
+
+/// What the accepted steps leave behind: the branch currents at the last
+/// two (for interpolating the rows between them), and the `.meas` signals at
+/// every accepted point from `tstart` on (only the nodes and currents the
+/// cards read).
+struct Accepted {
+    branch: Option<sncircuit_solve::branch::BranchCurrents>,
+    /// (time, currents) at the previous and the last accepted step.
+    prev: (f64, Vec<f64>),
+    last: (f64, Vec<f64>),
+    signals: Vec<Signal>,
+    tstart: f64,
+    times: Vec<f64>,
+    values: Vec<Vec<f64>>,
+}
+
+impl Accepted {
+    fn new(
+        c: &Circuit,
+        branch: Option<sncircuit_solve::branch::BranchCurrents>,
+        tstart: f64,
+    ) -> Accepted {
+        let mut signals = Vec::new();
+        for m in &c.measures {
+            for p in measure_probes(m) {
+                let s = match p.current {
+                    Some(s) => vec![Signal::Current(s)],
+                    None => [p.pos, p.neg]
+                        .into_iter()
+                        .flatten()
+                        .map(Signal::Node)
+                        .collect(),
+                };
+                for x in s {
+                    if !signals.contains(&x) {
+                        signals.push(x);
+                    }
+                }
             }
-        })
-        .collect()
+        }
+        let nv = c.vsources.len();
+        Accepted {
+            branch,
+            prev: (f64::NAN, vec![0.0; nv]),
+            last: (f64::NAN, vec![0.0; nv]),
+            values: vec![Vec::new(); signals.len()],
+            signals,
+            tstart,
+            times: Vec::new(),
+        }
+    }
+
+    /// Takes an accepted step: its branch currents, and the measured
+    /// signals when it is inside the run's output window.
+    fn push(&mut self, c: &Circuit, s: &Step<'_>) {
+        if let Some(b) = self.branch.as_mut() {
+            std::mem::swap(&mut self.prev, &mut self.last);
+            self.last.0 = s.time;
+            b.compute(c, s.potentials, s.rates, s.isources, &mut self.last.1);
+        }
+        if self.signals.is_empty() || s.time < self.tstart * (1.0 - 1e-12) {
+            return;
+        }
+        self.times.push(s.time);
+        for (sig, col) in self.signals.iter().zip(&mut self.values) {
+            col.push(match *sig {
+                Signal::Node(k) => s.potentials[k],
+                Signal::Current(k) => self.last.1[k],
+            });
+        }
+    }
+
+    /// Source `k`'s current at `t` (inside the last accepted step),
+    /// linear between the step's ends as ngspice's vectors are.
+    fn current_at(&self, t: f64, k: usize) -> f64 {
+        let ((t0, i0), (t1, i1)) = (&self.prev, &self.last);
+        if !(t < *t1) || !(t1 > t0) || t0.is_nan() {
+            return i1[k];
+        }
+        let w = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+        i0[k] + (i1[k] - i0[k]) * w
+    }
+
+    /// Evaluates the `.meas` cards on the accepted points: one line each.
+    fn measure(self, c: &Circuit) -> Vec<String> {
+        let col = |x: Signal| -> Option<&Vec<f64>> {
+            self.signals
+                .iter()
+                .position(|&s| s == x)
+                .map(|j| &self.values[j])
+        };
+        let zero = vec![0.0; self.times.len()];
+        c.measures
+            .iter()
+            .map(|m| {
+                let signal = |p: &Probe| -> Vec<f64> {
+                    if let Some(s) = p.current {
+                        return col(Signal::Current(s)).unwrap_or(&zero).clone();
+                    }
+                    let a = p.pos.and_then(|k| col(Signal::Node(k))).unwrap_or(&zero);
+                    let b = p.neg.and_then(|k| col(Signal::Node(k))).unwrap_or(&zero);
+                    a.iter().zip(b).map(|(x, y)| x - y).collect()
+                };
+                match m.evaluate(&self.times, &signal) {
+                    Ok(v) => v.line(),
+                    Err(why) => format!("{:<20}=  failed: {why}", m.name),
+                }
+            })
+            .collect()
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -404,6 +624,7 @@ fn summarize(
     how: &'static str,
     partial: Option<String>,
     rows_written: usize,
+    cols: ColumnsOut,
 ) -> (String, String) {
     let tol = c.options.cluster_tol;
     let cl: Vec<Cluster> = clusters(&r.final_potentials, tol);
@@ -538,6 +759,8 @@ fn summarize(
         charge_drift_relative: drift,
         initial_state: how,
         stats: &r.stats,
+        columns: cols.columns,
+        final_currents: cols.final_currents,
     };
     let mut js = serde_json::to_string_pretty(&j).expect("serialisable");
     js.push('\n');

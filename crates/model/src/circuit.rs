@@ -197,8 +197,9 @@ pub struct Circuit {
     pub waves: Vec<SourceWave>,
     /// Capacitors between two nodes.
     pub floating_caps: Vec<FloatingCap>,
-    /// Nodes named by `.save`/`.print`: the default output columns.
-    pub saves: Vec<usize>,
+    /// Node voltages and voltage-source currents named by `.save`/`.print`
+    /// (in card order, without repeats): the default output columns.
+    pub saves: Vec<crate::measure::Probe>,
     /// `.meas tran` cards.
     pub measures: Vec<crate::measure::Measure>,
 }

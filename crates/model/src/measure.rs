@@ -1,19 +1,47 @@
 //! `.meas tran` measurements, evaluated on a transient's samples and
 //! printed as ngspice prints them.
 //!
-//! The samples are the transient's output points; between them a signal is
-//! taken as linear (crossing times and `find … at=` are interpolated, `avg`,
+//! The samples are the transient's accepted time points (as ngspice
+//! evaluates `.meas` on its accepted points, not on the `.tran` output
+//! grid: with a coarse grid a crossing or a peak would be off by up to a
+//! grid interval); between them a signal is taken as linear (crossing times and `find … at=` are interpolated, `avg`,
 //! `rms` and `integ` use the trapezoidal rule, with the window's ends
 //! interpolated). Crossings are counted as ngspice does: a rise is a sample
 //! below the value followed by one at or above it, a fall the reverse.
 
 pub use sncircuit_netlist::ast::{Crossing, MeasStat};
 
-/// A node voltage: `V(pos)` or `V(pos, neg)`; `None` is ground.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// What a `.meas` card (or a `.save`/`.print` column) reads: a node
+/// voltage `V(pos)` or `V(pos, neg)` (`None` is ground), or, when `current`
+/// is set, the branch current `I(vname)` of voltage source `current`
+/// (index in `Circuit::vsources`; `pos` and `neg` are then `None`), in
+/// SPICE's sign: positive into the + terminal, through the source, out of
+/// the − terminal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Probe {
     pub pos: Option<usize>,
     pub neg: Option<usize>,
+    pub current: Option<usize>,
+}
+
+impl Probe {
+    /// The voltage of node `k` to ground.
+    pub fn node(k: usize) -> Probe {
+        Probe {
+            pos: Some(k),
+            neg: None,
+            current: None,
+        }
+    }
+
+    /// The current through voltage source `s`.
+    pub fn source_current(s: usize) -> Probe {
+        Probe {
+            pos: None,
+            neg: None,
+            current: Some(s),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -281,6 +309,7 @@ mod tests {
     const P: Probe = Probe {
         pos: Some(0),
         neg: None,
+        current: None,
     };
     fn run(kind: Kind) -> Result<Measured, String> {
         let (t, v) = tri();

@@ -200,8 +200,9 @@ pub enum Item {
     Dc(DcDef),
     Tran(TranDef),
     Options(Vec<OptionDef>),
-    /// `.save` / `.print` / `.probe`: the node voltages named (`v(x)`).
-    Save(Vec<Name>),
+    /// `.save` / `.print` / `.probe`: the output variables named, node
+    /// voltages `v(x)` and voltage-source currents `i(vx)`, in card order.
+    Save(Vec<Probe>),
     /// `.meas tran …`.
     Meas(Box<MeasDef>),
     /// `.subckt` … `.ends` (removed by flattening before elaboration).
@@ -210,11 +211,15 @@ pub enum Item {
     Instance(Instance),
 }
 
-/// A node voltage `V(a)` or `V(a,b)` in a `.meas` card.
+/// An output variable of `.meas`, `.save` or `.print`: a node voltage
+/// `V(a)` or `V(a,b)`, or (`current`) the branch current `I(vname)` of a
+/// voltage source, whose name is then `pos` (and `neg` is `None`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Probe {
     pub pos: Name,
     pub neg: Option<Name>,
+    /// `I(vname)`: the current through voltage source `pos`.
+    pub current: bool,
 }
 
 /// Which crossing of a `.meas` condition: `rise=n`, `fall=n`, `cross=n`

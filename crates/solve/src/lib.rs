@@ -9,6 +9,7 @@
 //! assert!((op.tensions[0] - 2.0).abs() < 1e-9 && (op.cocontent - 1.5).abs() < 1e-9);
 //! ```
 
+pub mod branch;
 pub mod feasible;
 pub mod graph;
 mod interp;

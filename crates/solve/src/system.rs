@@ -450,18 +450,12 @@ impl System {
 
     /// Current delivered by each voltage source out of its + terminal into
     /// the circuit (so that the network's flow in at + is positive).
+    /// (The walk over the source forest is [`crate::branch`]'s, shared
+    /// with the transient's branch currents.)
     pub fn source_currents(&self, i: &[f64]) -> Vec<f64> {
         let mut imb = self.node_imbalance(i);
         let mut out = vec![0.0; self.vsrc.len()];
-        // Children after parents in BFS order: process in reverse.
-        for &(s, child, parent, child_is_pos) in self.src_tree.iter().rev() {
-            // The subtree below `child` needs `imb[child]` delivered into it.
-            let need = imb[child];
-            out[s] = if child_is_pos { need } else { -need };
-            if let Some(p) = parent {
-                imb[p] += need;
-            }
-        }
+        crate::branch::distribute(&self.src_tree, &mut imb, &mut out);
         out
     }
 
@@ -556,7 +550,13 @@ struct SourceGroups {
 
 /// Voltage-source trees: (source, child node, parent node or `None` for
 /// ground, child is pos), parents before children.
-type SourceTree = Vec<(usize, usize, Option<usize>, bool)>;
+pub(crate) type SourceTree = Vec<(usize, usize, Option<usize>, bool)>;
+
+/// The voltage-source forest of `c` (roots: ground, else each group's
+/// smallest node), as [`System::new_transient`] builds it.
+pub(crate) fn source_tree(c: &Circuit) -> Result<SourceTree, SystemError> {
+    Ok(SourceGroups::new(c, &[])?.src_tree)
+}
 
 impl SourceGroups {
     fn new(c: &Circuit, prefer_root: &[usize]) -> Result<SourceGroups, SystemError> {

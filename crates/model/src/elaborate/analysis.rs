@@ -102,17 +102,71 @@ impl Elab<'_> {
         Ok(())
     }
 
-    /// `.save`/`.print` nodes: the default output columns (ground is
-    /// left out).
-    pub(super) fn save(&mut self, names: &[Name]) -> Result<(), Diagnostic> {
+    /// `.save`/`.print` node voltages and source currents: the default
+    /// output columns (ground is left out, repeats are dropped).
+    pub(super) fn save(
+        &mut self,
+        names: &[sncircuit_netlist::ast::Probe],
+    ) -> Result<(), Diagnostic> {
+        use crate::measure::Probe;
         names.iter().try_for_each(|n| {
-            let k = self.meas_node(n)?;
-            if let Some(k) = k {
-                if !self.circuit.saves.contains(&k) {
-                    self.circuit.saves.push(k);
+            let p = if n.current {
+                Some(Probe::source_current(self.meas_source(&n.pos)?))
+            } else {
+                self.meas_node(&n.pos)?.map(Probe::node)
+            };
+            if let Some(p) = p {
+                if !self.circuit.saves.contains(&p) {
+                    self.circuit.saves.push(p);
                 }
             }
             Ok(())
+        })
+    }
+
+    /// The voltage source of an `i(vname)` output (index in
+    /// `Circuit::vsources`).
+    fn meas_source(&self, n: &Name) -> Result<usize, Diagnostic> {
+        if let Some(k) = self
+            .circuit
+            .vsources
+            .iter()
+            .position(|s| s.name.eq_ignore_ascii_case(&n.text))
+        {
+            return Ok(k);
+        }
+        if self.failed.contains(&n.text) {
+            return Err(follow_on(n.span));
+        }
+        let names: Vec<&str> = self
+            .circuit
+            .vsources
+            .iter()
+            .map(|s| s.name.as_str())
+            .collect();
+        let d = Diagnostic::error(
+            codes::MEAS,
+            format!("i({}): no voltage source named `{}`", n.text, n.text),
+        )
+        .at(n.span)
+        .label("not a voltage source of the circuit");
+        if self.circuit.edge(&n.text).is_some()
+            || self
+                .circuit
+                .isources
+                .iter()
+                .any(|s| s.name.eq_ignore_ascii_case(&n.text))
+        {
+            return Err(d.help(format!(
+                "`{}` is not a voltage source: i(…) reads voltage-source currents; put a 0 V source in series with it to read its current",
+                n.text
+            )));
+        }
+        Err(match suggest(&n.text, &names) {
+            Some(s) => d.help(format!("did you mean `{s}`?")),
+            None => d.help(
+                "i(…) reads the current through a voltage source; to read a resistor's current put a 0 V source in series with it",
+            ),
         })
     }
 
@@ -140,12 +194,16 @@ impl Elab<'_> {
     pub(super) fn meas(&mut self, m: &MeasDef) -> Result<(), Diagnostic> {
         use crate::measure::{Cond, Kind, Measure, Probe};
         let probe = |e: &Self, p: &sncircuit_netlist::ast::Probe| -> Result<Probe, Diagnostic> {
+            if p.current {
+                return Ok(Probe::source_current(e.meas_source(&p.pos)?));
+            }
             Ok(Probe {
                 pos: e.meas_node(&p.pos)?,
                 neg: match &p.neg {
                     Some(n) => e.meas_node(n)?,
                     None => None,
                 },
+                current: None,
             })
         };
         let cond = |e: &Self, c: &MeasCond| -> Result<Cond, Diagnostic> {

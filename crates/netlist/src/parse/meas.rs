@@ -9,9 +9,9 @@ use crate::diag::Diagnostic;
 use crate::lex::{Tok, TokKind};
 
 impl Parser {
-    /// `.save v(a) v(b)…`, `.print tran v(a)…`: the node voltages become
-    /// the default output columns. Currents (`i(…)`), `all` and other
-    /// output variables are ignored with a warning.
+    /// `.save v(a) i(v1)…`, `.print tran v(a)…`: the node voltages and
+    /// voltage-source currents become the default output columns, in card
+    /// order. `all` and other output variables are ignored with a warning.
     pub(super) fn save(
         &mut self,
         cx: &CardCtx,
@@ -32,10 +32,14 @@ impl Parser {
                 i += 1;
                 continue;
             }
-            if w.as_deref() == Some("v") && is_at(&toks, i + 1, &TokKind::LParen) {
+            if matches!(w.as_deref(), Some("v" | "i")) && is_at(&toks, i + 1, &TokKind::LParen) {
                 if let (Some(n), Some(close)) = (toks.get(i + 2), toks.get(i + 3)) {
                     if close.kind == TokKind::RParen && n.word().is_some() {
-                        names.push(cx.name(n).unwrap());
+                        names.push(Probe {
+                            pos: cx.name(n).unwrap(),
+                            neg: None,
+                            current: w.as_deref() == Some("i"),
+                        });
                         i += 4;
                         continue;
                     }
@@ -63,7 +67,7 @@ impl Parser {
                     format!("`.{dir}`: {} ignored", skipped.join(" ")),
                 )
                 .at(cx.card.full_span())
-                .note("sncircuit's output columns are node voltages v(node); branch currents and `all` are not written"),
+                .note("sncircuit's output columns are node voltages v(node) and voltage-source currents i(vname); `all` and other variables are not written"),
             );
         }
         Ok((!names.is_empty()).then_some(Item::Save(names)))
@@ -204,22 +208,25 @@ fn meas_kind(
     })
 }
 
-/// `V(a)` or `V(a,b)` at `toks[*i]`.
+/// `V(a)`, `V(a,b)` or `I(vname)` at `toks[*i]`.
 fn meas_probe(cx: &CardCtx, toks: &[Tok], i: &mut usize) -> Result<Probe, Diagnostic> {
     let bad = |t: Option<&Tok>| {
         Diagnostic::error(
             codes::BAD_VALUE,
-            "expected a node voltage V(node) or V(node,node)",
+            "expected a node voltage V(node) or V(node,node), or a source current I(vname)",
         )
         .at(t
             .map(|t| cx.tspan(t))
             .unwrap_or_else(|| cx.card.full_span()))
-        .help("`.meas` measures node voltages; branch currents i(…) are not supported")
+        .help("`.meas` measures node voltages V(…) and voltage-source currents I(vname)")
     };
     let v = toks.get(*i);
-    if !v
+    let current = v
         .and_then(|t| t.word())
-        .is_some_and(|w| w.eq_ignore_ascii_case("v"))
+        .is_some_and(|w| w.eq_ignore_ascii_case("i"));
+    if !(current
+        || v.and_then(|t| t.word())
+            .is_some_and(|w| w.eq_ignore_ascii_case("v")))
         || !is_at(toks, *i + 1, &TokKind::LParen)
     {
         return Err(bad(v));
@@ -229,7 +236,7 @@ fn meas_probe(cx: &CardCtx, toks: &[Tok], i: &mut usize) -> Result<Probe, Diagno
     };
     let mut j = *i + 3;
     let mut neg = None;
-    if is_at(toks, j, &TokKind::Comma) {
+    if !current && is_at(toks, j, &TokKind::Comma) {
         neg = toks.get(j + 1).and_then(|t| cx.name(t));
         if neg.is_none() {
             return Err(bad(toks.get(j + 1)));
@@ -240,7 +247,7 @@ fn meas_probe(cx: &CardCtx, toks: &[Tok], i: &mut usize) -> Result<Probe, Diagno
         return Err(bad(toks.get(j)));
     }
     *i = j + 1;
-    Ok(Probe { pos, neg })
+    Ok(Probe { pos, neg, current })
 }
 
 /// `key=value` pairs of a `.meas` card (keys lower case; `last` is kept as

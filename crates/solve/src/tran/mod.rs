@@ -30,6 +30,8 @@
 //! - `sampler`: interpolation onto the output grid, and where rows go;
 //! - `history`, `sources`, `companion`: the ring of accepted points, the
 //!   waveforms, the floating capacitors' companion edges;
+//! - `observe`: the optional per-accepted-step hook (potentials and the
+//!   step's discretised rates, for branch currents and `.meas`);
 //! - `result`, `error`: what a run returns (with the steady-state and
 //!   charge checks) and how it fails.
 
@@ -41,6 +43,7 @@ mod energy;
 mod error;
 mod history;
 mod lte;
+mod observe;
 mod predictor;
 mod result;
 mod sampler;
@@ -48,6 +51,7 @@ mod sources;
 
 pub use control::default_max_steps;
 pub use error::{Partial, TranError};
+pub use observe::{Step, StepObserver};
 pub use result::{conserves_charge, ChargeBalance, Stop, TranResult, TranStats};
 
 use crate::linsys::{BackendChoice, LinSolver};
@@ -116,6 +120,21 @@ pub fn transient_observed(
     backend: BackendChoice,
     observe: Option<Observer<'_>>,
 ) -> Result<TranResult, TranError> {
+    transient_stepped(c, spec, backend, observe, None)
+}
+
+/// [`transient_observed`], also handing the initial point and every
+/// accepted step to `on_step` (when given): the potentials of all nodes
+/// and the step's own discretised rates ẏ ([`Step`]), before the output
+/// samples of that step. Used for branch currents and for `.meas` on the
+/// accepted time points.
+pub fn transient_stepped(
+    c: &Circuit,
+    spec: &TranSpec,
+    backend: BackendChoice,
+    observe: Option<Observer<'_>>,
+    mut on_step: Option<StepObserver<'_>>,
+) -> Result<TranResult, TranError> {
     let (with_caps, mut caps) = match FloatingCaps::attach(c, spec.tstep) {
         Some((t, f)) => (Some(t), Some(f)),
         None => (None, None),
@@ -154,6 +173,17 @@ pub fn transient_observed(
             .sum()
     };
     let charge_initial = charge(&y);
+    // --- per-accepted-step hook (branch currents, .meas): the initial point, at rest.
+    let mut rates = on_step.as_ref().map(|_| observe::Rates::new(nn));
+    if let (Some(f), Some(r)) = (on_step.as_mut(), rates.as_ref()) {
+        f(Step {
+            time: 0.0,
+            potentials: &y,
+            rates: &r.rates,
+            isources: &sys.isrc,
+        });
+    }
+    // --- end of hook
     let mut hist = History::new(0.0, &st.x);
     let mut sampler = Sampler::new(spec, observe, n, nn, &y);
     let mut corr = Corrector::new(&sys, &tol, &st, sources.voltage);
@@ -261,6 +291,17 @@ pub fn transient_observed(
         stats.largest_step = stats.largest_step.max(h);
         let bound = c.options.divergence;
         let diverged = y.iter().any(|v| !(v.abs() <= bound));
+        // --- per-accepted-step hook: the step's own rates, before its samples.
+        if let (Some(f), Some(r)) = (on_step.as_mut(), rates.as_mut()) {
+            r.compute(&mut sys, &sources, &hist, &bdf, h, t_new, &y);
+            f(Step {
+                time: t_new,
+                potentials: &y,
+                rates: &r.rates,
+                isources: &sys.isrc,
+            });
+        }
+        // --- end of hook
         // Outputs inside (t, t_new] (up to the divergence bound).
         let new = (t_new, st.x.as_slice());
         sampler.step(&mut sys, &sources, &hist, order, new, &y, diverged, bound);
