@@ -12,7 +12,7 @@
 //! node; the grounded capacitance and the floating capacitors carry their
 //! charging currents). The voltage sources form a forest over the nodes
 //! and ground; walking each tree from its leaves to its root, the source
-//! above a subtree delivers that subtree's total r ([`distribute`]). At DC
+//! above a subtree delivers that subtree's total r (`distribute`). At DC
 //! the rates are zero and this is `op`'s computation; in a transient the
 //! rates are the integrator's own discretised ẏ, so the currents are
 //! consistent with the step taken.
@@ -56,9 +56,9 @@ impl BranchCurrents {
     }
 
     /// The current through each voltage source of `c` (`out[s]` for
-    /// `c.vsources[s]`) in SPICE's sign — positive when it flows into the
-    /// + terminal, through the source, out of the − terminal, so a source
-    /// delivering power reads negative — at node potentials `y`, node rates
+    /// `c.vsources[s]`) in SPICE's sign — positive when it flows into
+    /// the positive terminal, through the source, out of the negative one,
+    /// so a source delivering power reads negative — at node potentials `y`, node rates
     /// `rates` (ẏ, V/s; zeros at DC) and current-source values `isources`
     /// (`c.isources` order; at DC their `value`s).
     pub fn compute(
