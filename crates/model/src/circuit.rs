@@ -131,6 +131,22 @@ pub struct Options {
     /// sncircuit: most transient steps (accepted + rejected) a run may
     /// attempt; 0 means max(10⁶, 10·tstop/tmax).
     pub maxsteps: u64,
+    /// The transient integration method (`.options method=`; TR-BDF2).
+    pub method: Method,
+}
+
+/// The transient integration method (`.options method=trbdf2|gear`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// TR-BDF2 with γ = 2 − √2 (Bank et al. 1985): a trapezoidal stage to
+    /// t + γh, then BDF2 over (t, t + γh, t + h). One-step, L-stable, local
+    /// error constant 0.040 (the default).
+    #[default]
+    TrBdf2,
+    /// SPICE's Gear-2: variable-step BDF2 (error constant 2/9) started with
+    /// backward Euler.
+    Gear,
 }
 
 impl Default for Options {
@@ -148,6 +164,7 @@ impl Default for Options {
             cluster_tol: 1e-6,
             delmin: 0.0,
             maxsteps: 0,
+            method: Method::TrBdf2,
         }
     }
 }

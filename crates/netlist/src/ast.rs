@@ -187,6 +187,8 @@ pub struct TranDef {
 pub struct OptionDef {
     pub name: Name,
     pub value: Option<Expr>,
+    /// A word value (`method=gear`): `value` is then `None`.
+    pub word: Option<Name>,
 }
 
 #[derive(Debug, Clone, PartialEq)]

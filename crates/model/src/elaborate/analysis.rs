@@ -274,6 +274,9 @@ impl Elab<'_> {
     /// warning for one sncircuit does not use.
     pub(super) fn option(&mut self, o: &OptionDef) -> Result<(), Diagnostic> {
         let name = o.name.text.as_str();
+        if name == "method" {
+            return self.method_option(o);
+        }
         let Some(vexpr) = &o.value else {
             if OPTIONS.contains(&name) {
                 return Err(Diagnostic::error(
@@ -322,6 +325,48 @@ impl Elab<'_> {
                     "the value must be {what}; leave the option out for the default {}",
                     option_default(name)
                 )))
+            }
+        }
+        Ok(())
+    }
+
+    /// `.options method=trbdf2|gear` (ngspice's `trap` is not implemented:
+    /// warned about, TR-BDF2 is used).
+    fn method_option(&mut self, o: &OptionDef) -> Result<(), Diagnostic> {
+        let help = "write .options method=trbdf2 (the default) or method=gear";
+        let Some(w) = &o.word else {
+            return Err(Diagnostic::error(
+                codes::BAD_OPTION,
+                "option `method` needs a word value: trbdf2 or gear",
+            )
+            .at(o.name.span)
+            .help(help));
+        };
+        match w.text.as_str() {
+            "trbdf2" | "tr-bdf2" => self.circuit.options.method = Method::TrBdf2,
+            "gear" => self.circuit.options.method = Method::Gear,
+            "trap" | "trapezoidal" => self.push(
+                Diagnostic::warning(
+                    codes::UNKNOWN_OPTION,
+                    "method=trap is not implemented: sncircuit integrates with TR-BDF2",
+                )
+                .at(w.span)
+                .label("not implemented")
+                .note(
+                    "TR-BDF2 starts every step with a trapezoidal stage and is L-stable \
+                     (the trapezoidal rule alone rings on stiff networks); its error \
+                     constant is 0.040, half the trapezoidal rule's 1/12",
+                )
+                .help(help),
+            ),
+            other => {
+                return Err(Diagnostic::error(
+                    codes::BAD_OPTION,
+                    format!("unknown integration method `{other}`"),
+                )
+                .at(w.span)
+                .label("not a method")
+                .help(help))
             }
         }
         Ok(())

@@ -206,7 +206,11 @@ fn options(cx: &CardCtx, after: usize) -> Result<Item, Diagnostic> {
                 .help("write .options reltol=1e-6")
         })?;
         if !is_at(&toks, i + 1, &TokKind::Eq) {
-            out.push(OptionDef { name, value: None });
+            out.push(OptionDef {
+                name,
+                value: None,
+                word: None,
+            });
             i += 1;
             continue;
         }
@@ -217,13 +221,13 @@ fn options(cx: &CardCtx, after: usize) -> Result<Item, Diagnostic> {
             )
             .at(name.span));
         };
-        // Word values (`method=gear`) are ngspice settings
-        // sncircuit does not use: kept as flags (warned about).
-        let value = match &v.kind {
-            TokKind::Word(w) if lex::spice_number(w).is_none() => None,
-            _ => Some(cx.value(v, "an option value")?),
+        // Word values (`method=gear`): kept as words; the elaborator reads
+        // the ones it knows and warns about the others.
+        let (value, word) = match &v.kind {
+            TokKind::Word(w) if lex::spice_number(w).is_none() => (None, cx.name(v)),
+            _ => (Some(cx.value(v, "an option value")?), None),
         };
-        out.push(OptionDef { name, value });
+        out.push(OptionDef { name, value, word });
         i += 3;
     }
     Ok(Item::Options(out))

@@ -87,11 +87,15 @@ impl sncircuit_model::EdgeFunction for Companion {
     }
 }
 
-/// The floating capacitors of a circuit, each with its companion edge, and
-/// the node potentials at the two history points (scratch).
+/// The floating capacitors of a circuit, each with its companion edge, the
+/// current of each at the last accepted point (the history term of
+/// TR-BDF2's trapezoidal stage), and the node potentials at the two history
+/// points (scratch).
 pub(super) struct FloatingCaps {
     /// (node a, node b, capacitance, companion) per capacitor.
     caps: Vec<(usize, usize, f64, Arc<Companion>)>,
+    /// C·v̇ of each capacitor at the last accepted point.
+    current: Vec<f64>,
     yhist: Vec<f64>,
     yhist2: Vec<f64>,
 }
@@ -122,6 +126,7 @@ impl FloatingCaps {
         Some((
             t,
             FloatingCaps {
+                current: vec![0.0; caps.len()],
                 caps,
                 yhist: vec![0.0; nn],
                 yhist2: vec![0.0; nn],
@@ -153,6 +158,39 @@ impl FloatingCaps {
         for &(a, b, cap_f, ref comp) in &self.caps {
             let v0 = bdf.a1 * (yh[a] - yh[b]) + bdf.a2 * (yh2[a] - yh2[b]);
             comp.set(cap_f / (h * bdf.beta), v0);
+        }
+    }
+
+    /// Sets the companions for TR-BDF2's trapezoidal stage of size `hg`
+    /// from the accepted point `(tn, xn)` to `tg`: i = 2C/hg·(v − vₙ) − iₙ,
+    /// a conductance 2C/hg around v₀ = vₙ + iₙ·hg/(2C) (iₙ recorded by
+    /// [`FloatingCaps::record`]). Leaves the sources at `tg`.
+    pub(super) fn update_trap(
+        &mut self,
+        sys: &mut System,
+        sources: &Sources,
+        (tn, xn): (f64, &[f64]),
+        hg: f64,
+        tg: f64,
+    ) {
+        sources.set(sys, tn);
+        sys.potentials(xn, &mut self.yhist);
+        sources.set(sys, tg);
+        let yh = &self.yhist;
+        for (&(a, b, cap_f, ref comp), &i) in self.caps.iter().zip(&self.current) {
+            let g = 2.0 * cap_f / hg;
+            comp.set(g, yh[a] - yh[b] + i / g);
+        }
+    }
+
+    /// Records each capacitor's current at the accepted state `x` (sources
+    /// at its time): its companion's current g·(v − v₀) in the last stage,
+    /// the discretised C·v̇.
+    pub(super) fn record(&mut self, sys: &System, x: &[f64]) {
+        sys.potentials(x, &mut self.yhist);
+        let yh = &self.yhist;
+        for (&(a, b, _, ref comp), i) in self.caps.iter().zip(self.current.iter_mut()) {
+            *i = comp.g() * (yh[a] - yh[b] - comp.v0());
         }
     }
 }

@@ -156,8 +156,9 @@ impl StepControl {
         Plan { at_break, h_uncut }
     }
 
-    /// The order of the next step: BDF1 for the first step (one point of
-    /// history) and while a restart asks for it, BDF2 after.
+    /// The order of the next step: 1 (backward Euler) for the first step
+    /// (one point of history) and while a restart asks for it, 2 after
+    /// (BDF2, or a TR-BDF2 step).
     pub(super) fn order(&self, history_len: usize) -> usize {
         if history_len >= 2 && self.bdf1_left == 0 {
             2
@@ -190,8 +191,8 @@ impl StepControl {
         self.h < self.hmin
     }
 
-    /// The BDF2 step raised the energy: redo it, and the next two, with
-    /// backward Euler.
+    /// The order-2 step (BDF2 or TR-BDF2) raised the energy: redo it, and
+    /// the next two, with backward Euler.
     pub(super) fn reject_energy(&mut self) {
         self.bdf1_left = 3;
     }
@@ -233,9 +234,21 @@ impl StepControl {
     /// itself stays C¹). Restart with one backward-Euler step, whose linear
     /// predictor stays valid, of a tenth of the step before the cut or of
     /// the gap to the next corner (ngspice's rule at a breakpoint). The
-    /// caller drops the oldest history point.
-    pub(super) fn restart_at_break(&mut self, t: f64, h_uncut: f64, sources: &Sources) {
-        self.bdf1_left = self.bdf1_left.max(1);
+    /// caller drops the oldest history point. Without `euler` only the
+    /// step is cut: TR-BDF2 is one-step and its history term, the charge
+    /// rate q̇ = −(network current), is continuous across a corner of the
+    /// source values (not across one of a floating capacitor's current:
+    /// with floating capacitors the caller asks for the Euler step).
+    pub(super) fn restart_at_break(
+        &mut self,
+        t: f64,
+        h_uncut: f64,
+        sources: &Sources,
+        euler: bool,
+    ) {
+        if euler {
+            self.bdf1_left = self.bdf1_left.max(1);
+        }
         self.after_break = true;
         let gap = sources
             .next_break(t, self.brk_eps)

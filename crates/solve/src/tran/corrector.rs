@@ -6,10 +6,11 @@
 
 use super::bdf::Bdf;
 use super::companion::FloatingCaps;
-use super::history::History;
 use super::sources::Sources;
 use super::TranStats;
-use crate::newton::{cocontent_newton, hybrid, Edges, Extra, HybridOpts, Report, State, Tol, Work};
+use crate::newton::{
+    cocontent_newton, evaluate, hybrid, Edges, Extra, HybridOpts, Report, State, Tol, Work,
+};
 use crate::system::System;
 use sncircuit_model::Circuit;
 
@@ -32,6 +33,21 @@ pub(super) struct Corrector {
     predicted: State,
     /// Node potentials at the predictor.
     ypred: Vec<f64>,
+    /// The charge rate q̇ = C·ẋ + Q̇ per unknown (the discretised capacitor
+    /// current) at the last accepted point, at the trapezoidal stage point
+    /// of the step being tried, and at its end.
+    rate: Vec<f64>,
+    rate_stage: Vec<f64>,
+    rate_new: Vec<f64>,
+}
+
+/// Which rate [`Corrector::capture_rate`] records.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum RateAt {
+    /// The trapezoidal stage point t + γh.
+    Stage,
+    /// The end of the step.
+    End,
 }
 
 impl Corrector {
@@ -60,6 +76,9 @@ impl Corrector {
             save: st.clone(),
             predicted: st.clone(),
             ypred: vec![0.0; sys.nnodes],
+            rate: vec![0.0; n],
+            rate_stage: vec![0.0; n],
+            rate_new: vec![0.0; n],
         }
     }
 
@@ -69,8 +88,9 @@ impl Corrector {
     }
 
     /// Sets the equations of the step of size `h` to `t_new` with formula
-    /// `bdf`: the capacitor currents cap/(hβ)·(x − a1·xₙ − a2·xₙ₋₁), the
-    /// history of the offset charges, the companions of floating
+    /// `bdf` from the points `(tn, xn)` (newest) and `(tprev, xprev)` that
+    /// it weighs: the capacitor currents cap/(hβ)·(x − a1·xₙ − a2·xₙ₋₁),
+    /// the history of the offset charges, the companions of floating
     /// capacitors. Leaves the sources at `t_new`.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn stamp(
@@ -78,13 +98,12 @@ impl Corrector {
         sys: &mut System,
         sources: &Sources,
         caps: Option<&mut FloatingCaps>,
-        hist: &History,
+        (tn, xn): (f64, &[f64]),
+        (tprev, xprev): (f64, &[f64]),
         bdf: &Bdf,
         h: f64,
         t_new: f64,
     ) {
-        let (tn, xn) = hist.back(0);
-        let (tprev, xprev) = bdf.previous(hist);
         let (a1, a2, beta) = (bdf.a1, bdf.a2, bdf.beta);
         for k in 0..self.cap.len() {
             let d = self.cap[k] / (h * beta);
@@ -107,6 +126,123 @@ impl Corrector {
         if let Some(caps) = caps {
             caps.update(sys, sources, (tn, xn), (tprev, xprev), bdf, h, t_new);
         }
+    }
+
+    /// Sets the equations of TR-BDF2's trapezoidal stage of size `hg` from
+    /// the accepted point `(tn, xn)` to `tg`: the capacitor currents
+    /// 2/hg·(q − qₙ) − q̇ₙ with q = cap·x + Q(t) and q̇ₙ the rate at the
+    /// accepted point ([`Corrector::accept_rate`]), the companions of
+    /// floating capacitors. Leaves the sources at `tg`.
+    pub(super) fn stamp_trap(
+        &mut self,
+        sys: &mut System,
+        sources: &Sources,
+        caps: Option<&mut FloatingCaps>,
+        (tn, xn): (f64, &[f64]),
+        hg: f64,
+        tg: f64,
+    ) {
+        let c = 2.0 / hg;
+        for k in 0..self.cap.len() {
+            let d = self.cap[k] * c;
+            self.extra.diag[k] = d;
+            self.extra.rhs[k] = d * xn[k] + self.rate[k];
+        }
+        if sources.voltage {
+            sources.offset_charge(sys, tn, &mut self.q_old);
+            sources.offset_charge(sys, tg, &mut self.q_new);
+            for k in 0..self.cap.len() {
+                self.extra.rhs[k] += c * (self.q_old[k] - self.q_new[k]);
+            }
+        } else if sources.timed() {
+            sources.set(sys, tg);
+        }
+        if let Some(caps) = caps {
+            caps.update_trap(sys, sources, (tn, xn), hg, tg);
+        }
+    }
+
+    /// Records the discretised capacitor current cap·(formula) of the
+    /// stage just solved, at its solution `x`, as the rate at `at`.
+    pub(super) fn capture_rate(&mut self, x: &[f64], at: RateAt) {
+        let out = match at {
+            RateAt::Stage => &mut self.rate_stage,
+            RateAt::End => &mut self.rate_new,
+        };
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = self.extra.diag[k] * x[k] - self.extra.rhs[k];
+        }
+    }
+
+    /// The step was accepted: its end rate becomes the next step's start
+    /// rate.
+    pub(super) fn accept_rate(&mut self) {
+        std::mem::swap(&mut self.rate, &mut self.rate_new);
+    }
+
+    /// The charge rates q̇ per unknown at the step start, the trapezoidal
+    /// stage point and the step end (after [`Corrector::capture_rate`]).
+    pub(super) fn rates(&self) -> (&[f64], &[f64], &[f64]) {
+        (&self.rate, &self.rate_stage, &self.rate_new)
+    }
+
+    /// Acceptance (issue 11): Kirchhoff's current law at every unknown of
+    /// the discretised equations, recomputed at the state `st`,
+    /// |Σ i| ≤ reltol·max|i| + abstol (+ the rounding floor), where the
+    /// currents are the edge flows, the sources and the discretised
+    /// capacitor current, and every current-controlled edge's branch
+    /// equation |v − v̂| ≤ reltol·|v| + vntol. The Newton iteration stops
+    /// on SPICE's Σ|i| scale, up to the node degree looser: this test is
+    /// what accepts the state. Returns the worst ratio of a residual (or
+    /// mismatch) to its tolerance (≤ 1 passes; NaN and non-finite currents
+    /// give infinity) and the unknown where it is reached. An unknown
+    /// stands for a node, or for a group of nodes tied by voltage
+    /// sources, whose source currents close the KCL of the group's other
+    /// nodes. Leaves the evaluation at `st` in `w`.
+    pub(super) fn verify(
+        &self,
+        sys: &mut System,
+        edges: &Edges,
+        st: &mut State,
+        tol: &Tol,
+        w: &mut Work,
+    ) -> (f64, Option<usize>) {
+        let by_sum = sys.scale_by_sum;
+        sys.scale_by_sum = false;
+        let bad = evaluate(sys, edges, st, &self.extra, w);
+        sys.scale_by_sum = by_sum;
+        if bad.is_some() {
+            return (f64::INFINITY, None);
+        }
+        let (mut worst, mut at) = (0.0f64, None);
+        for (k, r) in w.r.iter().enumerate() {
+            let q = r.abs() / (tol.abstol + tol.reltol * w.scale[k] + w.floor[k]);
+            if !(q <= worst) {
+                worst = if q.is_nan() { f64::INFINITY } else { q };
+                at = Some(k);
+                if q.is_nan() {
+                    return (worst, at);
+                }
+            }
+        }
+        for k in 0..w.v.len() {
+            if edges.cc[k] {
+                let (v, vh) = (w.v[k], st.vhat[k]);
+                let q = (v - vh).abs() / (tol.vntol + tol.reltol * v.abs().max(vh.abs()));
+                if !(q <= worst) {
+                    worst = if q.is_nan() { f64::INFINITY } else { q };
+                }
+            }
+        }
+        (worst, at)
+    }
+
+    /// Moves `st` to the predictor `xpred` of a second stage (the state
+    /// saved by [`Corrector::begin`], the step start, is kept).
+    pub(super) fn restart(&mut self, sys: &System, st: &mut State, xpred: &[f64]) {
+        st.x.copy_from_slice(xpred);
+        sys.potentials(&st.x, &mut self.ypred);
+        sys.tensions(&self.ypred, &mut st.vhat);
     }
 
     /// Keeps `st` (to undo the step) and moves it to the predictor `xpred`,
@@ -225,5 +361,78 @@ impl Blame {
             }
         }
         s + &format!("; KCL residual {:.2e} A", self.residual_abs)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linsys::LinSolver;
+
+    /// Issue 11, transient acceptance: node `a` carries 10³ A in from a
+    /// current source and 10³ A out through 1 mΩ, so the currents cancel.
+    /// A backward-Euler step (h = 1 s, 1 F, from 1 V) has the solution
+    /// x = 1 V; at x = 1 + 1.5·10⁻³ V the residual is 1001·δ ≈ 1.50 A. On
+    /// SPICE's Σ|i| scale (≈ 2000 A) that is inside reltol·Σ|i| = 2 A, the
+    /// test the Newton iteration stops on; on the max|i| scale (≈ 1000 A)
+    /// it is 1.5 times the tolerance 1 A, and [`Corrector::verify`] rejects
+    /// it. At the solution (to rounding) it passes. The margins (1.5 against
+    /// 1 and 2) are far from the rounding level of the sums (~10⁻¹³ A).
+    #[test]
+    fn acceptance_rejects_a_state_passing_only_the_sum_scale() {
+        let p = sncircuit_netlist::parse_str(
+            "cancel.cir",
+            "cancel\nI1 0 a 1000\nR1 a 0 1m\n.end\n",
+            None,
+        );
+        let e = sncircuit_model::elaborate(&p);
+        assert!(!e.has_errors(), "{:?}", e.diagnostics);
+        let c = e.circuit.unwrap();
+        let mut sys = System::new_transient(&c).unwrap();
+        assert!(sys.scale_by_sum);
+        let tol = Tol {
+            reltol: 1e-3,
+            abstol: 1e-12,
+            vntol: 1e-6,
+            gmin: 0.0,
+            itl: 10,
+        };
+        let edges = Edges::new(&c, &tol);
+        let lin = LinSolver::new(sys.pattern.clone(), Default::default()).unwrap();
+        let mut w = Work::new(&sys, lin);
+        let x0 = [1.0];
+        let mut st = State {
+            x: x0.to_vec(),
+            vhat: vec![1.0],
+        };
+        let spec = super::super::TranSpec {
+            tstart: 0.0,
+            tstop: 1.0,
+            tstep: 1.0,
+            tmax: None,
+            initial: vec![1.0],
+            record: vec![0],
+            every_step: false,
+            steady: None,
+        };
+        let sources = Sources::new(&c, &spec);
+        let mut corr = Corrector::new(&sys, &tol, &st, sources.voltage);
+        let be = Bdf::new(1, 1.0, 0.0);
+        let p0 = (0.0, &x0[..]);
+        corr.stamp(&mut sys, &sources, None, p0, p0, &be, 1.0, 1.0);
+        // The wrong state: passes the Σ|i| test.
+        st.x[0] = 1.0 + 1.5e-3;
+        assert!(evaluate(&sys, &edges, &mut st, &corr.extra, &mut w).is_none());
+        let r = w.r[0].abs();
+        assert!((r - 1.5015).abs() < 1e-9, "{r}");
+        assert!(r <= tol.abstol + tol.reltol * w.scale[0] + w.floor[0]);
+        let (q, at) = corr.verify(&mut sys, &edges, &mut st, &tol, &mut w);
+        assert!((q - 1.5).abs() < 0.01 && at == Some(0), "{q} {at:?}");
+        // The scale flag is restored for the Newton iteration.
+        assert!(sys.scale_by_sum);
+        // The solution passes.
+        st.x[0] = 1.0;
+        let (q, _) = corr.verify(&mut sys, &edges, &mut st, &tol, &mut w);
+        assert!(q <= 1e-6, "{q}");
     }
 }

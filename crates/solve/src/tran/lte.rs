@@ -66,3 +66,55 @@ pub(super) fn estimate(
     }
     Lte { q, var }
 }
+
+/// TR-BDF2's estimate (Bank et al.; Hosea & Shampine's filtering for stiff
+/// problems): per unknown, the divided difference of the charge rates at
+/// t, t + γh, t + h ([`super::trbdf2::error_estimate`]), in charge, turned
+/// into volts by (C + dh·J)⁻¹ with dh = γh/2 — the iteration matrix of both
+/// stages, whose factorisation the last Newton run left in `lin` — instead
+/// of C⁻¹. On smooth, non-stiff components the two agree to O(h); on stiff
+/// ones the raw divided difference of the rates is dominated by their fast,
+/// already damped transients and overestimates the error by orders of
+/// magnitude (it also keeps the estimate from blowing up where a power law
+/// with α < 1 crosses zero and its slope is unbounded). Held against the
+/// same `trtol·(reltol·|x| + vntol)` as the Milne device. `est`: scratch,
+/// one per unknown. When the solve fails the raw C⁻¹ estimate is used.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn estimate_trbdf2(
+    h: f64,
+    (r0, rg, r1): (&[f64], &[f64], &[f64]),
+    cap: &[f64],
+    x: &[f64],
+    xn: &[f64],
+    tol: &Tol,
+    trtol: f64,
+    lin: &mut crate::linsys::LinSolver,
+    est: &mut [f64],
+) -> Lte {
+    let dh = 0.5 * super::trbdf2::GAMMA * h;
+    for k in 0..x.len() {
+        // C·(error in volts)/dh: the right side whose solve with
+        // (C/dh + J) gives the filtered error.
+        est[k] = super::trbdf2::error_estimate(h, r0[k], rg[k], r1[k]) / dh;
+    }
+    let filtered = lin.solve(est).is_ok() && est.iter().all(|e| e.is_finite());
+    let (mut q, mut var) = (0.0f64, 0usize);
+    for k in 0..x.len() {
+        if cap[k] == 0.0 {
+            continue;
+        }
+        let lte = if filtered {
+            est[k].abs()
+        } else {
+            super::trbdf2::error_estimate(h, r0[k], rg[k], r1[k]).abs() / cap[k]
+        };
+        let tolk = tol.reltol * x[k].abs().max(xn[k].abs()) + tol.vntol;
+        let qq = lte / (trtol * tolk);
+        // Written as !(≤) so that a NaN estimate rejects the step.
+        if !(qq <= q) {
+            q = if qq.is_nan() { f64::INFINITY } else { qq };
+            var = k;
+        }
+    }
+    Lte { q, var }
+}

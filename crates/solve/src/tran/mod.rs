@@ -43,27 +43,30 @@ mod history;
 mod lte;
 mod predictor;
 mod result;
+mod rates;
 mod sampler;
 mod sources;
+mod trbdf2;
 
 pub use control::default_max_steps;
 pub use error::{Partial, TranError};
 pub use result::{conserves_charge, ChargeBalance, Stop, TranResult, TranStats};
 
 use crate::linsys::{BackendChoice, LinSolver};
-use crate::newton::{Edges, State, Tol, Work};
+use crate::newton::{Edges, Report, State, Tol, Work};
 use crate::system::System;
 use bdf::Bdf;
 use companion::FloatingCaps;
 use control::StepControl;
-use corrector::{Blame, Corrector};
+use corrector::{Blame, Corrector, RateAt};
 use energy::{energy, EnergyGuard};
 use error::{node_of_var, Cause};
 use history::History;
 use result::{diverging, SteadyWatch};
 use sampler::Sampler;
-use sncircuit_model::Circuit;
+use sncircuit_model::{Circuit, Method};
 use sources::Sources;
+use trbdf2::GAMMA;
 
 /// What to simulate.
 #[derive(Debug, Clone)]
@@ -166,6 +169,11 @@ pub fn transient_observed(
     let f0 = w.lin.stats.factorizations;
     let mut vbuf = vec![0.0; sys.nedges()];
     let mut guard = EnergyGuard::new(energy(&sys, &edges, &y, &mut vbuf));
+    let trbdf2 = o.method == Method::TrBdf2;
+    // The TR-BDF2 stage point of the step being tried.
+    let mut xg = vec![0.0; n];
+    // Scratch of TR-BDF2's error estimate.
+    let mut est = vec![0.0; n];
     // `y` now holds the potentials of the step being tried.
     while t < spec.tstop * (1.0 - 1e-12) {
         let attempts = (stats.accepted + stats.rejected) as u64;
@@ -182,42 +190,79 @@ pub fn transient_observed(
         }
         let plan = ctl.plan(t, &sources);
         let (h, order) = (ctl.h, ctl.order(hist.len()));
-        let bdf = Bdf::new(order, h, hist.h1());
-        predictor::predict(&hist, order, t + h, &mut xpred);
-        corr.stamp(&mut sys, &sources, caps.as_mut(), &hist, &bdf, h, t + h);
-        corr.begin(&sys, &mut st, &xpred);
+        let tr = trbdf2 && order == 2;
+        let t_new = t + h;
+        // The formula of the step's last stage (BDF2 or backward Euler).
+        // At acceptance `rates::LastStage` describes it: for TR-BDF2 its
+        // points are (t + γh, xg) and hist.back(0), its step (1 − γ)h;
+        // otherwise hist.back(0) and bdf.previous(&hist), step h.
+        let bdf = if tr {
+            // Trapezoidal stage to t + γh.
+            let (hg, tg) = (GAMMA * h, t + GAMMA * h);
+            predictor::predict(&hist, 2, tg, &mut xpred);
+            corr.stamp_trap(&mut sys, &sources, caps.as_mut(), hist.back(0), hg, tg);
+            corr.begin(&sys, &mut st, &xpred);
+            let r = corr.solve(&sys, &edges, &mut st, &tol, &mut w, &mut stats);
+            if let Err(r) = accept_stage(r, &corr, &mut sys, &edges, &mut st, &tol, &mut w) {
+                let rej = Rejection { t, h, c, sys: &sys, r: &r, w: &w };
+                if let Some(e) = rej.apply(&mut corr, &mut st, &mut stats, &mut ctl, &mut sampler) {
+                    return Err(e);
+                }
+                continue;
+            }
+            corr.capture_rate(&st.x, RateAt::Stage);
+            xg.copy_from_slice(&st.x);
+            // BDF2 stage over (t, t + γh, t + h), from the quadratic
+            // through the stage point, the step start and the point before.
+            let bdf = trbdf2::second_stage(h);
+            {
+                let pts = [(tg, xg.as_slice()), hist.back(0), hist.back(hist.len().min(2) - 1)];
+                let npts = if hist.len() >= 2 { 3 } else { 2 };
+                crate::interp::interpolate(&pts[..npts], t_new, &mut xpred);
+            }
+            corr.stamp(&mut sys, &sources, caps.as_mut(), (tg, &xg), hist.back(0), &bdf, h - hg, t_new);
+            corr.restart(&sys, &mut st, &xpred);
+            bdf
+        } else {
+            let bdf = Bdf::new(order, h, hist.h1());
+            predictor::predict(&hist, order, t_new, &mut xpred);
+            corr.stamp(&mut sys, &sources, caps.as_mut(), hist.back(0), bdf.previous(&hist), &bdf, h, t_new);
+            corr.begin(&sys, &mut st, &xpred);
+            bdf
+        };
         let r = corr.solve(&sys, &edges, &mut st, &tol, &mut w, &mut stats);
-        if !r.converged {
-            corr.restore(&mut st);
-            stats.rejected += 1;
-            log::debug!("reject newton at t={t:.6} h={h:.3e}");
-            let blame = Blame::of(&sys, &r, &w);
-            if ctl.reject_newton(Cause::Newton(blame)) {
-                return Err(TranError::StepTooSmall {
-                    time: t,
-                    step: ctl.h,
-                    detail: blame.render(c, &sys),
-                    partial: sampler.take_partial(),
-                });
+        let iterations = r.iterations;
+        if let Err(r) = accept_stage(r, &corr, &mut sys, &edges, &mut st, &tol, &mut w) {
+            let rej = Rejection { t, h, c, sys: &sys, r: &r, w: &w };
+            if let Some(e) = rej.apply(&mut corr, &mut st, &mut stats, &mut ctl, &mut sampler) {
+                return Err(e);
             }
             continue;
         }
         ctl.converged();
-        let step = lte::Step {
-            bdf: &bdf,
-            h,
-            hist: &hist,
-            after_break: ctl.after_break,
+        if trbdf2 {
+            corr.capture_rate(&st.x, RateAt::End);
+        }
+        let lte = if tr {
+            let xn = hist.back(0).1;
+            let (rates, cap) = (corr.rates(), corr.cap());
+            lte::estimate_trbdf2(h, rates, cap, &st.x, xn, &tol, o.trtol, &mut w.lin, &mut est)
+        } else {
+            let step = lte::Step {
+                bdf: &bdf,
+                h,
+                hist: &hist,
+                after_break: ctl.after_break,
+            };
+            lte::estimate(&step, corr.cap(), &st.x, &xpred, &tol, o.trtol)
         };
-        let lte = lte::estimate(&step, corr.cap(), &st.x, &xpred, &tol, o.trtol);
         log::debug!(
-            "lte t={t:.6} h={h:.3e} q={:.3} var={} x={:.6e} xn={:.6e} pred={:.6e} it={}",
+            "lte t={t:.6} h={h:.3e} tr={tr} q={:.3} var={} x={:.6e} xn={:.6e} it={}",
             lte.q,
             lte.var,
-            st.x[lte.var],
-            hist.back(0).1[lte.var],
-            xpred[lte.var],
-            r.iterations
+            st.x[lte.var.min(n.saturating_sub(1))],
+            hist.back(0).1[lte.var.min(n.saturating_sub(1))],
+            iterations
         );
         // First step: no predictor information yet; accept and grow carefully.
         let q = if hist.len() < 2 {
@@ -245,7 +290,8 @@ pub fn transient_observed(
         sys.potentials(&st.x, &mut y);
         let l_new = energy(&sys, &edges, &y, &mut vbuf);
         // (Time-dependent sources and floating capacitors put energy in: no
-        // such bound then.)
+        // such bound then.) A BDF2 or TR-BDF2 step that raises it is redone
+        // with backward Euler, which never does (module `energy`).
         if order == 2 && !sources.timed() && caps.is_none() && guard.rises(l_new) {
             corr.restore(&mut st);
             stats.rejected += 1;
@@ -261,9 +307,25 @@ pub fn transient_observed(
         stats.largest_step = stats.largest_step.max(h);
         let bound = c.options.divergence;
         let diverged = y.iter().any(|v| !(v.abs() <= bound));
-        // Outputs inside (t, t_new] (up to the divergence bound).
-        let new = (t_new, st.x.as_slice());
-        sampler.step(&mut sys, &sources, &hist, order, new, &y, diverged, bound);
+        // Outputs inside (t, t_new] (up to the divergence bound), from the
+        // quadratic through the step's points: t, t + γh, t + h for
+        // TR-BDF2, the history points of its formula otherwise.
+        {
+            let new = (t_new, st.x.as_slice());
+            let pts = if tr {
+                [new, (t + GAMMA * h, xg.as_slice()), hist.back(0)]
+            } else {
+                [new, hist.back(0), hist.back(hist.len().min(2) - 1)]
+            };
+            let npts = if tr { 3 } else { 1 + order.min(hist.len()) };
+            sampler.step(&mut sys, &sources, &pts[..npts], &y, diverged, bound);
+        }
+        if trbdf2 {
+            corr.accept_rate();
+            if let Some(f) = caps.as_mut() {
+                f.record(&sys, &st.x);
+            }
+        }
         // ‖ẏ‖∞ over this step (the early steady-state stop), and reported
         // as the difference quotient over the last (up to three) accepted
         // steps, which is never larger than the largest of their rates:
@@ -298,7 +360,7 @@ pub fn transient_observed(
             if hist.len() > 2 {
                 hist.drop_oldest();
             }
-            ctl.restart_at_break(t, plan.h_uncut, &sources);
+            ctl.restart_at_break(t, plan.h_uncut, &sources, !trbdf2 || caps.is_some());
         }
     }
     stats.factorizations = w.lin.stats.factorizations - f0;
@@ -314,6 +376,73 @@ pub fn transient_observed(
         stats,
         charge_initial,
     })
+}
+
+/// A stage's Newton run `r` ended at `st`: the stage stands only when the
+/// run converged and the state passes the acceptance test of
+/// [`Corrector::verify`], recomputed there (KCL on the max|i| scale). `Err`
+/// carries the report to blame (for a failed test: the unknown where it
+/// fails, with the residual recomputed there).
+fn accept_stage(
+    r: Report,
+    corr: &Corrector,
+    sys: &mut System,
+    edges: &Edges,
+    st: &mut State,
+    tol: &Tol,
+    w: &mut Work,
+) -> Result<(), Report> {
+    if !r.converged {
+        return Err(r);
+    }
+    let (q, at) = corr.verify(sys, edges, st, tol, w);
+    if q <= 1.0 {
+        return Ok(());
+    }
+    log::debug!("kcl check fails: {q:.3e} at {at:?}");
+    Err(Report {
+        converged: false,
+        worst_var: at,
+        worst_edge: None,
+        residual_abs: at.map_or(f64::INFINITY, |k| w.r[k].abs()),
+        ..r
+    })
+}
+
+/// A stage that did not stand: the step is undone and the controller cuts
+/// it (a Newton rejection).
+struct Rejection<'a> {
+    t: f64,
+    h: f64,
+    c: &'a Circuit,
+    sys: &'a System,
+    r: &'a Report,
+    w: &'a Work,
+}
+
+impl Rejection<'_> {
+    /// Undoes the step and shrinks it; the error that ends the run when the
+    /// step is then too small.
+    fn apply(
+        &self,
+        corr: &mut Corrector,
+        st: &mut State,
+        stats: &mut TranStats,
+        ctl: &mut StepControl,
+        sampler: &mut Sampler<'_, '_>,
+    ) -> Option<TranError> {
+        corr.restore(st);
+        stats.rejected += 1;
+        log::debug!("reject newton at t={:.6} h={:.3e}", self.t, self.h);
+        let blame = Blame::of(self.sys, self.r, self.w);
+        ctl.reject_newton(Cause::Newton(blame))
+            .then(|| TranError::StepTooSmall {
+                time: self.t,
+                step: ctl.h,
+                detail: blame.render(self.c, self.sys),
+                partial: sampler.take_partial(),
+            })
+    }
 }
 
 #[cfg(test)]

@@ -2,7 +2,6 @@
 //! grid tstart + k·tstep (or every accepted step), and where the samples go
 //! (kept in the result, or handed to an observer).
 
-use super::history::History;
 use super::sources::Sources;
 use super::{Observer, Partial, Sample, TranSpec};
 use crate::interp::interpolate_by;
@@ -104,35 +103,28 @@ impl<'s, 'o> Sampler<'s, 'o> {
         }
     }
 
-    /// The samples inside (t, t_new] of the step just accepted (unknowns
-    /// `x_new`, potentials `y_new`), interpolated with the polynomial
-    /// through it and the last `order` points of `hist`, up to the
-    /// divergence `bound` when the step went beyond it. Leaves the sources
-    /// at `t_new`.
-    #[allow(clippy::too_many_arguments)]
+    /// The samples inside (t, t_new] of the step just accepted, interpolated
+    /// with the polynomial through its `points` (newest first: the new
+    /// point (t_new, x_new), then the stage point or the history points the
+    /// step's formula used), up to the divergence `bound` when the step went
+    /// beyond it; `y_new`: the potentials at t_new. Leaves the sources at
+    /// `t_new`.
     pub(super) fn step(
         &mut self,
         sys: &mut System,
         sources: &Sources,
-        hist: &History,
-        order: usize,
-        (t_new, x_new): (f64, &[f64]),
+        points: &[(f64, &[f64])],
         y_new: &[f64],
         diverged: bool,
         bound: f64,
     ) {
+        let t_new = points[0].0;
         if self.every_step {
             self.push(t_new, y_new);
             return;
         }
-        let npts = 1 + order.min(hist.len());
-        let point = |j: usize| {
-            if j == 0 {
-                (t_new, x_new)
-            } else {
-                hist.back(j - 1)
-            }
-        };
+        let point = |j: usize| points[j];
+        let npts = points.len();
         while self.next_out < self.n_out && self.out_time(self.next_out) <= t_new * (1.0 + 1e-12) {
             let to = self.out_time(self.next_out).min(self.tstop);
             interpolate_by(npts, point, to, &mut self.xo);
