@@ -383,10 +383,10 @@ fn negative_edge_diverges_near_ln_1e9_by_default() {
 }
 
 /// At the default tolerances (reltol 1e-3, trtol 7) the steps are capped by
-/// tmax = 0.1 s, and BDF2 gets y_a(20) 6.4 % high (5.16e8 against
-/// e^20 = 4.85e8; ngspice's trapezoidal rule: 4.93e8).
+/// tmax = 0.1 s. BDF2 (`method=gear`, error constant 2/9) got y_a(20) 6.4 %
+/// high (5.16e8 against e^20 = 4.85e8; ngspice's trapezoidal rule: 4.93e8,
+/// 1.6 %); TR-BDF2 (0.040) stays within 5 % of e^t on every row.
 #[test]
-#[ignore = "known limitation: at default reltol BDF2 (L-stable, error constant 2/9) accumulates 6.4 % on y' = y by t = 20 where ngspice's trapezoidal rule (1/12) gives 1.6 %; with --reltol 1e-6 the error is 0.1 % (see negative_edge_diverges_with_exit_4_and_partial_csv)"]
 fn negative_edge_follows_e_t_within_5_percent_by_default() {
     let (_, csv, _d) = diverge(&[]);
     for r in &csv.rows {

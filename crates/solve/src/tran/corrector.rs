@@ -162,15 +162,24 @@ impl Corrector {
         }
     }
 
-    /// Records the discretised capacitor current cap·(formula) of the
-    /// stage just solved, at its solution `x`, as the rate at `at`.
-    pub(super) fn capture_rate(&mut self, x: &[f64], at: RateAt) {
+    /// Records the charge rate q̇ = −(network current) at the solution `x`
+    /// of the stage just solved, as the rate at `at`: the discretised
+    /// capacitor current cap·(formula) less the KCL residual `r` of the
+    /// evaluation at `x` ([`Corrector::verify`] leaves it in `Work::r`).
+    /// The two differ by the residual the Newton iteration leaves, within
+    /// its tolerance; the network current is the one that keeps the
+    /// trapezoidal stage L-stable in combination with the BDF2 stage (the
+    /// formula's value carries that residual into the next step, where the
+    /// trapezoidal rule does not damp it, and makes settled networks with
+    /// finite-time edges jitter by 10⁻¹⁰ V). Both sum to zero over a
+    /// floating network, so charge stays conserved.
+    pub(super) fn capture_rate(&mut self, x: &[f64], r: &[f64], at: RateAt) {
         let out = match at {
             RateAt::Stage => &mut self.rate_stage,
             RateAt::End => &mut self.rate_new,
         };
         for (k, o) in out.iter_mut().enumerate() {
-            *o = self.extra.diag[k] * x[k] - self.extra.rhs[k];
+            *o = self.extra.diag[k] * x[k] - self.extra.rhs[k] - r[k];
         }
     }
 

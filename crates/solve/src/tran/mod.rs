@@ -210,7 +210,7 @@ pub fn transient_observed(
                 }
                 continue;
             }
-            corr.capture_rate(&st.x, RateAt::Stage);
+            corr.capture_rate(&st.x, &w.r, RateAt::Stage);
             xg.copy_from_slice(&st.x);
             // BDF2 stage over (t, t + γh, t + h), from the quadratic
             // through the stage point, the step start and the point before.
@@ -241,7 +241,7 @@ pub fn transient_observed(
         }
         ctl.converged();
         if trbdf2 {
-            corr.capture_rate(&st.x, RateAt::End);
+            corr.capture_rate(&st.x, &w.r, RateAt::End);
         }
         let lte = if tr {
             let xn = hist.back(0).1;
