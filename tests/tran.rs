@@ -405,3 +405,43 @@ fn tran_usage_and_input_errors() {
     e.code(2);
     e.stderr_has("no .tran card");
 }
+
+/// The RC step of docs/benchmarks.md §4 (1 Ω, 1 F, `.tran 0.1 10`, no
+/// `.options`) against its exponential 1 − e^(−t): TR-BDF2 (the default)
+/// is measured at 1.35e-4, below ngspice's 2.52e-4 (trapezoidal, same
+/// deck); the bound 2.0e-4 leaves room for rounding but not for BDF2, which
+/// `.options method=gear` still selects and which is measured at 1.13e-3
+/// (asserted above 5e-4). `method=trap` is not implemented: a warning that
+/// says so, and TR-BDF2 is used; an unknown method is an error.
+#[test]
+fn rc_step_beats_ngspice_with_trbdf2_and_gear_stays_selectable() {
+    let dir = tempfile::tempdir().unwrap();
+    let deck = |extra: &str| {
+        format!("RC step\nV1 in 0 1\nR1 in a 1\nC1 a 0 1\n.ic V(a)=0\n.tran 0.1 10\n{extra}.end\n")
+    };
+    let worst = |name: &str, extra: &str| -> (f64, Run) {
+        std::fs::write(dir.path().join(name), deck(extra)).unwrap();
+        let r = run_in(dir.path(), &["tran", name, "-o", "out.csv"]);
+        r.ok();
+        let csv = Csv::read(&dir.path().join("out.csv"));
+        let a = csv.col("V(a)");
+        let e = csv
+            .rows
+            .iter()
+            .map(|r| (r[a] - (1.0 - (-r[0]).exp())).abs())
+            .fold(0.0, f64::max);
+        assert_eq!(csv.rows.len(), 101);
+        (e, r)
+    };
+    let (e, _) = worst("rc.cir", "");
+    assert!(e < 2.0e-4, "TR-BDF2: {e:e}");
+    let (e_gear, _) = worst("gear.cir", ".options method=gear\n");
+    assert!(e_gear > 5e-4, "gear: {e_gear:e}");
+    let (e_trap, r) = worst("trap.cir", ".options method=trap\n");
+    r.stderr_has("method=trap is not implemented");
+    assert_eq!(e_trap, e);
+    std::fs::write(dir.path().join("bad.cir"), deck(".options method=euler\n")).unwrap();
+    run_in(dir.path(), &["tran", "bad.cir"])
+        .code(2)
+        .stderr_has("unknown integration method `euler`");
+}
