@@ -1,13 +1,17 @@
 //! Transient simulation of the RC network C·ẏ = −E·ψ(Eᵀy) + sources.
 //!
-//! Variable-step BDF2 (SPICE's Gear-2) started with backward Euler. Each step
-//! solves the discretised nodal equations with the hybrid Newton iteration
-//! (power-law edges in current-controlled form), reusing the symbolic
-//! factorisation. The local truncation error is estimated by the Milne
-//! device — the difference between the polynomial predictor and the
-//! corrector, scaled by the ratio of their error constants for the actual
-//! step sizes — and held below `trtol·(reltol·|y| + vntol)` per node. Outputs
-//! on the requested grid are interpolated with the step's quadratic.
+//! TR-BDF2 (γ = 2 − √2, module `trbdf2`) by default, or with `.options
+//! method=gear` variable-step BDF2 (SPICE's Gear-2); both start with
+//! backward Euler. Each stage solves the discretised nodal equations with
+//! the hybrid Newton iteration (power-law edges in current-controlled
+//! form), reusing the symbolic factorisation, and stands only when its state
+//! passes KCL on the max|i| scale, recomputed (`Corrector::verify`). The
+//! local truncation error is TR-BDF2's divided difference of the rates
+//! (filtered by the iteration matrix), or for BDF2 the Milne device — the
+//! difference between the polynomial predictor and the corrector, scaled by
+//! the ratio of their error constants for the actual step sizes — held
+//! below `trtol·(reltol·|y| + vntol)` per node. Outputs on the requested
+//! grid are interpolated with the quadratic through the step's points.
 //!
 //! Because every edge current leaves one node and enters another, 1ᵀ·KCL = 0
 //! and BDF conserves Σ C_i y_i exactly (the predictor is a combination of
@@ -25,8 +29,10 @@
 //! - `corrector`: the discretised equations and their Newton solve with the
 //!   cocontent fallback (and what to blame when it fails);
 //! - `lte`: the truncation-error estimate (Milne device);
-//! - `energy`: the Lyapunov-function test that sends BDF2 steps back to
-//!   backward Euler;
+//! - `trbdf2`: TR-BDF2's constants, second-stage formula and error
+//!   estimate; `rates`: the node rates ẏ at an accepted point;
+//! - `energy`: the Lyapunov-function test that sends BDF2 and TR-BDF2
+//!   steps back to backward Euler;
 //! - `sampler`: interpolation onto the output grid, and where rows go;
 //! - `history`, `sources`, `companion`: the ring of accepted points, the
 //!   waveforms, the floating capacitors' companion edges;
@@ -42,8 +48,8 @@ mod error;
 mod history;
 mod lte;
 mod predictor;
-mod result;
 mod rates;
+mod result;
 mod sampler;
 mod sources;
 mod trbdf2;
@@ -174,6 +180,26 @@ pub fn transient_observed(
     let mut xg = vec![0.0; n];
     // Scratch of TR-BDF2's error estimate.
     let mut est = vec![0.0; n];
+    // Solves the stage set up in `corr` and `st` and checks its state
+    // (`accept_stage`): the Newton iterations taken, or, when the stage
+    // does not stand, a Newton rejection of the step (`continue`, or the
+    // error that ends the run).
+    macro_rules! solve_stage {
+        ($h:expr) => {{
+            let h = $h;
+            let r = corr.solve(&sys, &edges, &mut st, &tol, &mut w, &mut stats);
+            let iterations = r.iterations;
+            if let Err(r) = accept_stage(r, &corr, &mut sys, &edges, &mut st, &tol, &mut w) {
+                let (sys, r, w) = (&sys, &r, &w);
+                let rej = Rejection { t, h, c, sys, r, w };
+                if let Some(e) = rej.apply(&mut corr, &mut st, &mut stats, &mut ctl, &mut sampler) {
+                    return Err(e);
+                }
+                continue;
+            }
+            iterations
+        }};
+    }
     // `y` now holds the potentials of the step being tried.
     while t < spec.tstop * (1.0 - 1e-12) {
         let attempts = (stats.accepted + stats.rejected) as u64;
@@ -202,43 +228,50 @@ pub fn transient_observed(
             predictor::predict(&hist, 2, tg, &mut xpred);
             corr.stamp_trap(&mut sys, &sources, caps.as_mut(), hist.back(0), hg, tg);
             corr.begin(&sys, &mut st, &xpred);
-            let r = corr.solve(&sys, &edges, &mut st, &tol, &mut w, &mut stats);
-            if let Err(r) = accept_stage(r, &corr, &mut sys, &edges, &mut st, &tol, &mut w) {
-                let rej = Rejection { t, h, c, sys: &sys, r: &r, w: &w };
-                if let Some(e) = rej.apply(&mut corr, &mut st, &mut stats, &mut ctl, &mut sampler) {
-                    return Err(e);
-                }
-                continue;
-            }
+            solve_stage!(h);
             corr.capture_rate(&st.x, &w.r, RateAt::Stage);
             xg.copy_from_slice(&st.x);
             // BDF2 stage over (t, t + γh, t + h), from the quadratic
             // through the stage point, the step start and the point before.
             let bdf = trbdf2::second_stage(h);
             {
-                let pts = [(tg, xg.as_slice()), hist.back(0), hist.back(hist.len().min(2) - 1)];
+                let pts = [
+                    (tg, xg.as_slice()),
+                    hist.back(0),
+                    hist.back(hist.len().min(2) - 1),
+                ];
                 let npts = if hist.len() >= 2 { 3 } else { 2 };
                 crate::interp::interpolate(&pts[..npts], t_new, &mut xpred);
             }
-            corr.stamp(&mut sys, &sources, caps.as_mut(), (tg, &xg), hist.back(0), &bdf, h - hg, t_new);
+            corr.stamp(
+                &mut sys,
+                &sources,
+                caps.as_mut(),
+                (tg, &xg),
+                hist.back(0),
+                &bdf,
+                h - hg,
+                t_new,
+            );
             corr.restart(&sys, &mut st, &xpred);
             bdf
         } else {
             let bdf = Bdf::new(order, h, hist.h1());
             predictor::predict(&hist, order, t_new, &mut xpred);
-            corr.stamp(&mut sys, &sources, caps.as_mut(), hist.back(0), bdf.previous(&hist), &bdf, h, t_new);
+            corr.stamp(
+                &mut sys,
+                &sources,
+                caps.as_mut(),
+                hist.back(0),
+                bdf.previous(&hist),
+                &bdf,
+                h,
+                t_new,
+            );
             corr.begin(&sys, &mut st, &xpred);
             bdf
         };
-        let r = corr.solve(&sys, &edges, &mut st, &tol, &mut w, &mut stats);
-        let iterations = r.iterations;
-        if let Err(r) = accept_stage(r, &corr, &mut sys, &edges, &mut st, &tol, &mut w) {
-            let rej = Rejection { t, h, c, sys: &sys, r: &r, w: &w };
-            if let Some(e) = rej.apply(&mut corr, &mut st, &mut stats, &mut ctl, &mut sampler) {
-                return Err(e);
-            }
-            continue;
-        }
+        let iterations = solve_stage!(h);
         ctl.converged();
         if trbdf2 {
             corr.capture_rate(&st.x, &w.r, RateAt::End);
@@ -246,7 +279,9 @@ pub fn transient_observed(
         let lte = if tr {
             let xn = hist.back(0).1;
             let (rates, cap) = (corr.rates(), corr.cap());
-            lte::estimate_trbdf2(h, rates, cap, &st.x, xn, &tol, o.trtol, &mut w.lin, &mut est)
+            lte::estimate_trbdf2(
+                h, rates, cap, &st.x, xn, &tol, o.trtol, &mut w.lin, &mut est,
+            )
         } else {
             let step = lte::Step {
                 bdf: &bdf,

@@ -7,10 +7,10 @@
 //! the trapezoidal rule's 1/12 and a fifth of BDF2's 2/9.
 //!
 //! The trapezoidal stage needs the charge rate q̇ = C·ẏ at the step start:
-//! after a BDF2 (or backward-Euler) stage it is that stage's own formula,
-//! (q − a1·q₁ − a2·q₂)/(hβ), the discretised capacitor current, which also
-//! equals the network current at the converged state; the integrator
-//! carries it from step to step ([`super::corrector::Corrector::rates`]).
+//! the network current −F at the accepted state of the last stage (its
+//! formula (q − a1·q₁ − a2·q₂)/(hβ) less the KCL residual left by Newton);
+//! the integrator carries it from step to step
+//! ([`super::corrector::Corrector::rates`]).
 
 use super::bdf::Bdf;
 
