@@ -68,8 +68,11 @@ fn every_form_is_printed_and_save_chooses_the_columns() {
     // pp is max − min over the run; max's `at=` lies in the hold.
     assert!((m["vpp"][0] - (m["vmax"][0] - 0.0)).abs() < 1e-12);
     assert!(m["vmax"][1] > 2.6e-3 && m["vmax"][1] < 2.7e-3);
-    // tdelay = targ − trig, and targ is t50 (same condition).
-    assert!((m["tdelay"][0] - (m["tdelay"][1] - m["tdelay"][2])).abs() < 1e-15);
+    // tdelay = targ − trig, and targ is t50 (same condition). The three
+    // are printed with 7 significant digits: each carries a rounding error
+    // of up to half a unit in its last place (≤ 5e-10 s for the ~1e-3 s
+    // targ), so the printed difference agrees within 1e-9 s.
+    assert!((m["tdelay"][0] - (m["tdelay"][1] - m["tdelay"][2])).abs() < 1e-9);
     // (t50 is printed with five decimals: 5e-9 s.)
     assert!((m["tdelay"][1] - m["t50"][0]).abs() < 1e-8);
     // `.save v(out)` without --nodes: only that column.

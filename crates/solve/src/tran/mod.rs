@@ -1,13 +1,17 @@
 //! Transient simulation of the RC network C·ẏ = −E·ψ(Eᵀy) + sources.
 //!
-//! Variable-step BDF2 (SPICE's Gear-2) started with backward Euler. Each step
-//! solves the discretised nodal equations with the hybrid Newton iteration
-//! (power-law edges in current-controlled form), reusing the symbolic
-//! factorisation. The local truncation error is estimated by the Milne
-//! device — the difference between the polynomial predictor and the
-//! corrector, scaled by the ratio of their error constants for the actual
-//! step sizes — and held below `trtol·(reltol·|y| + vntol)` per node. Outputs
-//! on the requested grid are interpolated with the step's quadratic.
+//! TR-BDF2 (γ = 2 − √2, module `trbdf2`) by default, or with `.options
+//! method=gear` variable-step BDF2 (SPICE's Gear-2); both start with
+//! backward Euler. Each stage solves the discretised nodal equations with
+//! the hybrid Newton iteration (power-law edges in current-controlled
+//! form), reusing the symbolic factorisation, and stands only when its state
+//! passes KCL on the max|i| scale, recomputed (`Corrector::verify`). The
+//! local truncation error is TR-BDF2's divided difference of the rates
+//! (filtered by the iteration matrix), or for BDF2 the Milne device — the
+//! difference between the polynomial predictor and the corrector, scaled by
+//! the ratio of their error constants for the actual step sizes — held
+//! below `trtol·(reltol·|y| + vntol)` per node. Outputs on the requested
+//! grid are interpolated with the quadratic through the step's points.
 //!
 //! Because every edge current leaves one node and enters another, 1ᵀ·KCL = 0
 //! and BDF conserves Σ C_i y_i exactly (the predictor is a combination of
@@ -25,8 +29,10 @@
 //! - `corrector`: the discretised equations and their Newton solve with the
 //!   cocontent fallback (and what to blame when it fails);
 //! - `lte`: the truncation-error estimate (Milne device);
-//! - `energy`: the Lyapunov-function test that sends BDF2 steps back to
-//!   backward Euler;
+//! - `trbdf2`: TR-BDF2's constants, second-stage formula and error
+//!   estimate; `rates`: the node rates ẏ at an accepted point;
+//! - `energy`: the Lyapunov-function test that sends BDF2 and TR-BDF2
+//!   steps back to backward Euler;
 //! - `sampler`: interpolation onto the output grid, and where rows go;
 //! - `history`, `sources`, `companion`: the ring of accepted points, the
 //!   waveforms, the floating capacitors' companion edges;
@@ -45,9 +51,11 @@ mod history;
 mod lte;
 mod observe;
 mod predictor;
+mod rates;
 mod result;
 mod sampler;
 mod sources;
+mod trbdf2;
 
 pub use control::default_max_steps;
 pub use error::{Partial, TranError};
@@ -55,19 +63,20 @@ pub use observe::{Step, StepObserver};
 pub use result::{conserves_charge, ChargeBalance, Stop, TranResult, TranStats};
 
 use crate::linsys::{BackendChoice, LinSolver};
-use crate::newton::{Edges, State, Tol, Work};
+use crate::newton::{Edges, Report, State, Tol, Work};
 use crate::system::System;
 use bdf::Bdf;
 use companion::FloatingCaps;
 use control::StepControl;
-use corrector::{Blame, Corrector};
+use corrector::{Blame, Corrector, RateAt};
 use energy::{energy, EnergyGuard};
 use error::{node_of_var, Cause};
 use history::History;
 use result::{diverging, SteadyWatch};
 use sampler::Sampler;
-use sncircuit_model::Circuit;
+use sncircuit_model::{Circuit, Method};
 use sources::Sources;
+use trbdf2::GAMMA;
 
 /// What to simulate.
 #[derive(Debug, Clone)]
@@ -196,6 +205,31 @@ pub fn transient_stepped(
     let f0 = w.lin.stats.factorizations;
     let mut vbuf = vec![0.0; sys.nedges()];
     let mut guard = EnergyGuard::new(energy(&sys, &edges, &y, &mut vbuf));
+    let trbdf2 = o.method == Method::TrBdf2;
+    // The TR-BDF2 stage point of the step being tried.
+    let mut xg = vec![0.0; n];
+    // Scratch of TR-BDF2's error estimate.
+    let mut est = vec![0.0; n];
+    // Solves the stage set up in `corr` and `st` and checks its state
+    // (`accept_stage`): the Newton iterations taken, or, when the stage
+    // does not stand, a Newton rejection of the step (`continue`, or the
+    // error that ends the run).
+    macro_rules! solve_stage {
+        ($h:expr) => {{
+            let h = $h;
+            let r = corr.solve(&sys, &edges, &mut st, &tol, &mut w, &mut stats);
+            let iterations = r.iterations;
+            if let Err(r) = accept_stage(r, &corr, &mut sys, &edges, &mut st, &tol, &mut w) {
+                let (sys, r, w) = (&sys, &r, &w);
+                let rej = Rejection { t, h, c, sys, r, w };
+                if let Some(e) = rej.apply(&mut corr, &mut st, &mut stats, &mut ctl, &mut sampler) {
+                    return Err(e);
+                }
+                continue;
+            }
+            iterations
+        }};
+    }
     // `y` now holds the potentials of the step being tried.
     while t < spec.tstop * (1.0 - 1e-12) {
         let attempts = (stats.accepted + stats.rejected) as u64;
@@ -212,42 +246,88 @@ pub fn transient_stepped(
         }
         let plan = ctl.plan(t, &sources);
         let (h, order) = (ctl.h, ctl.order(hist.len()));
-        let bdf = Bdf::new(order, h, hist.h1());
-        predictor::predict(&hist, order, t + h, &mut xpred);
-        corr.stamp(&mut sys, &sources, caps.as_mut(), &hist, &bdf, h, t + h);
-        corr.begin(&sys, &mut st, &xpred);
-        let r = corr.solve(&sys, &edges, &mut st, &tol, &mut w, &mut stats);
-        if !r.converged {
-            corr.restore(&mut st);
-            stats.rejected += 1;
-            log::debug!("reject newton at t={t:.6} h={h:.3e}");
-            let blame = Blame::of(&sys, &r, &w);
-            if ctl.reject_newton(Cause::Newton(blame)) {
-                return Err(TranError::StepTooSmall {
-                    time: t,
-                    step: ctl.h,
-                    detail: blame.render(c, &sys),
-                    partial: sampler.take_partial(),
-                });
+        let tr = trbdf2 && order == 2;
+        let t_new = t + h;
+        // The formula of the step's last stage (BDF2 or backward Euler).
+        // At acceptance `rates::LastStage` describes it: for TR-BDF2 its
+        // points are (t + γh, xg) and hist.back(0), its step (1 − γ)h;
+        // otherwise hist.back(0) and bdf.previous(&hist), step h.
+        let bdf = if tr {
+            // Trapezoidal stage to t + γh.
+            let (hg, tg) = (GAMMA * h, t + GAMMA * h);
+            predictor::predict(&hist, 2, tg, &mut xpred);
+            corr.stamp_trap(&mut sys, &sources, caps.as_mut(), hist.back(0), hg, tg);
+            corr.begin(&sys, &mut st, &xpred);
+            solve_stage!(h);
+            corr.capture_rate(&st.x, &w.r, RateAt::Stage);
+            xg.copy_from_slice(&st.x);
+            // BDF2 stage over (t, t + γh, t + h), from the quadratic
+            // through the stage point, the step start and the point before.
+            let bdf = trbdf2::second_stage(h);
+            {
+                let pts = [
+                    (tg, xg.as_slice()),
+                    hist.back(0),
+                    hist.back(hist.len().min(2) - 1),
+                ];
+                let npts = if hist.len() >= 2 { 3 } else { 2 };
+                crate::interp::interpolate(&pts[..npts], t_new, &mut xpred);
             }
-            continue;
-        }
-        ctl.converged();
-        let step = lte::Step {
-            bdf: &bdf,
-            h,
-            hist: &hist,
-            after_break: ctl.after_break,
+            corr.stamp(
+                &mut sys,
+                &sources,
+                caps.as_mut(),
+                (tg, &xg),
+                hist.back(0),
+                &bdf,
+                h - hg,
+                t_new,
+            );
+            corr.restart(&sys, &mut st, &xpred);
+            bdf
+        } else {
+            let bdf = Bdf::new(order, h, hist.h1());
+            predictor::predict(&hist, order, t_new, &mut xpred);
+            corr.stamp(
+                &mut sys,
+                &sources,
+                caps.as_mut(),
+                hist.back(0),
+                bdf.previous(&hist),
+                &bdf,
+                h,
+                t_new,
+            );
+            corr.begin(&sys, &mut st, &xpred);
+            bdf
         };
-        let lte = lte::estimate(&step, corr.cap(), &st.x, &xpred, &tol, o.trtol);
+        let iterations = solve_stage!(h);
+        ctl.converged();
+        if trbdf2 {
+            corr.capture_rate(&st.x, &w.r, RateAt::End);
+        }
+        let lte = if tr {
+            let xn = hist.back(0).1;
+            let (rates, cap) = (corr.rates(), corr.cap());
+            lte::estimate_trbdf2(
+                h, rates, cap, &st.x, xn, &tol, o.trtol, &mut w.lin, &mut est,
+            )
+        } else {
+            let step = lte::Step {
+                bdf: &bdf,
+                h,
+                hist: &hist,
+                after_break: ctl.after_break,
+            };
+            lte::estimate(&step, corr.cap(), &st.x, &xpred, &tol, o.trtol)
+        };
         log::debug!(
-            "lte t={t:.6} h={h:.3e} q={:.3} var={} x={:.6e} xn={:.6e} pred={:.6e} it={}",
+            "lte t={t:.6} h={h:.3e} tr={tr} q={:.3} var={} x={:.6e} xn={:.6e} it={}",
             lte.q,
             lte.var,
-            st.x[lte.var],
-            hist.back(0).1[lte.var],
-            xpred[lte.var],
-            r.iterations
+            st.x[lte.var.min(n.saturating_sub(1))],
+            hist.back(0).1[lte.var.min(n.saturating_sub(1))],
+            iterations
         );
         // First step: no predictor information yet; accept and grow carefully.
         let q = if hist.len() < 2 {
@@ -275,7 +355,8 @@ pub fn transient_stepped(
         sys.potentials(&st.x, &mut y);
         let l_new = energy(&sys, &edges, &y, &mut vbuf);
         // (Time-dependent sources and floating capacitors put energy in: no
-        // such bound then.)
+        // such bound then.) A BDF2 or TR-BDF2 step that raises it is redone
+        // with backward Euler, which never does (module `energy`).
         if order == 2 && !sources.timed() && caps.is_none() && guard.rises(l_new) {
             corr.restore(&mut st);
             stats.rejected += 1;
@@ -291,9 +372,27 @@ pub fn transient_stepped(
         stats.largest_step = stats.largest_step.max(h);
         let bound = c.options.divergence;
         let diverged = y.iter().any(|v| !(v.abs() <= bound));
-        // --- per-accepted-step hook: the step's own rates, before its samples.
+        // --- per-accepted-step hook: the step's own rates (the formula of
+        // its last stage, `rates::LastStage`), before its samples.
         if let (Some(f), Some(r)) = (on_step.as_mut(), rates.as_mut()) {
-            r.compute(&mut sys, &sources, &hist, &bdf, h, t_new, &y);
+            let last = if tr {
+                rates::LastStage {
+                    end: (t_new, &st.x),
+                    newest: (t + GAMMA * h, &xg),
+                    prev: hist.back(0),
+                    bdf,
+                    h: h - GAMMA * h,
+                }
+            } else {
+                rates::LastStage {
+                    end: (t_new, &st.x),
+                    newest: hist.back(0),
+                    prev: bdf.previous(&hist),
+                    bdf,
+                    h,
+                }
+            };
+            last.node_rates(&mut sys, &sources, &mut r.scratch, &mut r.rates);
             f(Step {
                 time: t_new,
                 potentials: &y,
@@ -302,9 +401,25 @@ pub fn transient_stepped(
             });
         }
         // --- end of hook
-        // Outputs inside (t, t_new] (up to the divergence bound).
-        let new = (t_new, st.x.as_slice());
-        sampler.step(&mut sys, &sources, &hist, order, new, &y, diverged, bound);
+        // Outputs inside (t, t_new] (up to the divergence bound), from the
+        // quadratic through the step's points: t, t + γh, t + h for
+        // TR-BDF2, the history points of its formula otherwise.
+        {
+            let new = (t_new, st.x.as_slice());
+            let pts = if tr {
+                [new, (t + GAMMA * h, xg.as_slice()), hist.back(0)]
+            } else {
+                [new, hist.back(0), hist.back(hist.len().min(2) - 1)]
+            };
+            let npts = if tr { 3 } else { 1 + order.min(hist.len()) };
+            sampler.step(&mut sys, &sources, &pts[..npts], &y, diverged, bound);
+        }
+        if trbdf2 {
+            corr.accept_rate();
+            if let Some(f) = caps.as_mut() {
+                f.record(&sys, &st.x);
+            }
+        }
         // ‖ẏ‖∞ over this step (the early steady-state stop), and reported
         // as the difference quotient over the last (up to three) accepted
         // steps, which is never larger than the largest of their rates:
@@ -339,7 +454,7 @@ pub fn transient_stepped(
             if hist.len() > 2 {
                 hist.drop_oldest();
             }
-            ctl.restart_at_break(t, plan.h_uncut, &sources);
+            ctl.restart_at_break(t, plan.h_uncut, &sources, !trbdf2 || caps.is_some());
         }
     }
     stats.factorizations = w.lin.stats.factorizations - f0;
@@ -355,6 +470,73 @@ pub fn transient_stepped(
         stats,
         charge_initial,
     })
+}
+
+/// A stage's Newton run `r` ended at `st`: the stage stands only when the
+/// run converged and the state passes the acceptance test of
+/// [`Corrector::verify`], recomputed there (KCL on the max|i| scale). `Err`
+/// carries the report to blame (for a failed test: the unknown where it
+/// fails, with the residual recomputed there).
+fn accept_stage(
+    r: Report,
+    corr: &Corrector,
+    sys: &mut System,
+    edges: &Edges,
+    st: &mut State,
+    tol: &Tol,
+    w: &mut Work,
+) -> Result<(), Report> {
+    if !r.converged {
+        return Err(r);
+    }
+    let (q, at) = corr.verify(sys, edges, st, tol, w);
+    if q <= 1.0 {
+        return Ok(());
+    }
+    log::debug!("kcl check fails: {q:.3e} at {at:?}");
+    Err(Report {
+        converged: false,
+        worst_var: at,
+        worst_edge: None,
+        residual_abs: at.map_or(f64::INFINITY, |k| w.r[k].abs()),
+        ..r
+    })
+}
+
+/// A stage that did not stand: the step is undone and the controller cuts
+/// it (a Newton rejection).
+struct Rejection<'a> {
+    t: f64,
+    h: f64,
+    c: &'a Circuit,
+    sys: &'a System,
+    r: &'a Report,
+    w: &'a Work,
+}
+
+impl Rejection<'_> {
+    /// Undoes the step and shrinks it; the error that ends the run when the
+    /// step is then too small.
+    fn apply(
+        &self,
+        corr: &mut Corrector,
+        st: &mut State,
+        stats: &mut TranStats,
+        ctl: &mut StepControl,
+        sampler: &mut Sampler<'_, '_>,
+    ) -> Option<TranError> {
+        corr.restore(st);
+        stats.rejected += 1;
+        log::debug!("reject newton at t={:.6} h={:.3e}", self.t, self.h);
+        let blame = Blame::of(self.sys, self.r, self.w);
+        ctl.reject_newton(Cause::Newton(blame))
+            .then(|| TranError::StepTooSmall {
+                time: self.t,
+                step: ctl.h,
+                detail: blame.render(self.c, self.sys),
+                partial: sampler.take_partial(),
+            })
+    }
 }
 
 #[cfg(test)]

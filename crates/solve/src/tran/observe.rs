@@ -3,15 +3,10 @@
 //! must be consistent with the step taken (branch currents, `.meas` on the
 //! accepted points as ngspice evaluates them).
 //!
-//! The rates are the discretised ones of the step's formula,
-//! ẏ_{n+1} = (y_{n+1} − a1·yₙ − a2·yₙ₋₁)/(h·β), applied to every node
-//! potential (source-driven nodes too), exactly what the corrector used for
-//! the capacitor currents C·ẏ.
-
-use super::bdf::Bdf;
-use super::history::History;
-use super::sources::Sources;
-use crate::system::System;
+//! The rates are the discretised ones of the formula of the step's last
+//! stage (the BDF2 stage of TR-BDF2, or the step's BDF2/backward-Euler
+//! formula), ẏ = (y − a1·y₁ − a2·y₂)/(h·β), applied to every node potential
+//! (source-driven nodes too): `rates::LastStage`.
 
 /// One accepted point of a transient, as handed to a [`StepObserver`].
 #[derive(Debug, Clone, Copy)]
@@ -32,45 +27,18 @@ pub struct Step<'a> {
 /// before the output samples that step yields.
 pub type StepObserver<'o> = &'o mut dyn FnMut(Step<'_>);
 
-/// Scratch for the rates (allocated once per run).
+/// Scratch for the rates (allocated once per run): filled by
+/// `rates::LastStage::node_rates` at every accepted step.
 pub(super) struct Rates {
-    yn: Vec<f64>,
-    yp: Vec<f64>,
+    pub scratch: Vec<f64>,
     pub rates: Vec<f64>,
 }
 
 impl Rates {
     pub(super) fn new(nnodes: usize) -> Rates {
         Rates {
-            yn: vec![0.0; nnodes],
-            yp: vec![0.0; nnodes],
+            scratch: vec![0.0; nnodes],
             rates: vec![0.0; nnodes],
-        }
-    }
-
-    /// ẏ at the step of size `h` to `t_new` (potentials `y_new`) taken with
-    /// `bdf` from the points of `hist`; leaves the sources at `t_new`.
-    #[allow(clippy::too_many_arguments)]
-    pub(super) fn compute(
-        &mut self,
-        sys: &mut System,
-        sources: &Sources,
-        hist: &History,
-        bdf: &Bdf,
-        h: f64,
-        t_new: f64,
-        y_new: &[f64],
-    ) {
-        let (tn, xn) = hist.back(0);
-        let (tp, xp) = bdf.previous(hist);
-        sources.set(sys, tn);
-        sys.potentials(xn, &mut self.yn);
-        sources.set(sys, tp);
-        sys.potentials(xp, &mut self.yp);
-        sources.set(sys, t_new);
-        let d = 1.0 / (h * bdf.beta);
-        for (((r, y), yn), yp) in self.rates.iter_mut().zip(y_new).zip(&self.yn).zip(&self.yp) {
-            *r = (y - bdf.a1 * yn - bdf.a2 * yp) * d;
         }
     }
 }
