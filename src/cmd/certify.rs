@@ -1,7 +1,7 @@
 //! `--certify` for `op` and `dc sweep`: the duality certificates of
 //! `sncircuit_analysis::certify` (docs/theory.md, "Certificates").
 
-use sncircuit_analysis::certify::{Certifier, FlowBounds, NoCertificate, OpCertificate};
+use sncircuit_analysis::certify::{Certifier, FlowBounds, NoCertificate, OpCertificate, Scratch};
 use sncircuit_model::Circuit;
 use sncircuit_solve::sweep::SweepPoint;
 use std::fmt::Write as _;
@@ -96,7 +96,10 @@ pub fn sweep(
     points: &[SweepPoint],
     offset: usize,
 ) -> Result<Vec<FlowBounds>, NoCertificate> {
+    let started = std::time::Instant::now();
+    let cpu0 = user_cpu_seconds();
     let cert = Certifier::new(c)?;
+    let mut scratch = Scratch::new();
     let n = c.nodes.len();
     let y = |i: usize| &points[i].recorded[offset..offset + n];
     let mut out = Vec::with_capacity(points.len());
@@ -148,14 +151,34 @@ pub fn sweep(
             }
         }
         let r = cert
-            .sweep_point(src, points[i].value, y(i), &t)
+            .sweep_point_with(&mut scratch, src, points[i].value, y(i), &t)
             .map_err(|e| NoCertificate {
                 edge: e.edge,
                 reason: format!("{} (at zeta = {})", e.reason, points[i].value),
             })?;
         out.push(r);
     }
+    log::debug!(
+        "certificate: {} points in {:.3} s wall{}",
+        points.len(),
+        started.elapsed().as_secs_f64(),
+        match (cpu0, user_cpu_seconds()) {
+            (Some(a), Some(b)) => format!(", {:.2} s user CPU", b - a),
+            _ => String::new(),
+        }
+    );
     Ok(out)
+}
+
+/// The process's user CPU time so far (Linux: /proc/self/stat, in the
+/// kernel's fixed 100 ticks per second), for the debug log only.
+fn user_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The fields after the command name (which may hold spaces) in
+    // parentheses: state is the first, utime the 12th.
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let ticks: f64 = rest.split_whitespace().nth(11)?.parse().ok()?;
+    Some(ticks / 100.0)
 }
 
 /// Relative widths (hi − lo)/|μ| of the points with μ ≠ 0: (median, max).

@@ -110,13 +110,35 @@ fn run_sweep(
     Vec<SweepPoint>,
     bool,
 ) {
+    run_sweep_keeping(c, spec, backend, quiet, usize::MAX)
+}
+
+/// [`run_sweep`] whose partial results keep only the first `keep` recorded
+/// values of each point (`dc sweep --certify` records every potential for
+/// the certificate, but a partial table shows only the requested ones).
+fn run_sweep_keeping(
+    c: &sncircuit_model::Circuit,
+    spec: &SweepSpec,
+    backend: sncircuit_solve::linsys::BackendChoice,
+    quiet: bool,
+    keep: usize,
+) -> (
+    Result<SweepResult, sncircuit_solve::op::DcError>,
+    Vec<SweepPoint>,
+    bool,
+) {
     let pb = crate::progress::bar(spec.values.len() as u64, "sweep", quiet);
     let mut seen: Vec<SweepPoint> = Vec::new();
     let mut broke = false;
     let r = {
         let _polling = Polling::start();
         let mut observe = |p: &SweepPoint| -> ControlFlow<()> {
-            seen.push(p.clone());
+            let mut q = p.clone();
+            if q.recorded.len() > keep {
+                q.recorded.truncate(keep);
+                q.recorded.shrink_to_fit();
+            }
+            seen.push(q);
             pb.set_position((seen.len() as u64).min(spec.values.len() as u64));
             if crate::out::interrupted() {
                 broke = true;
@@ -267,7 +289,8 @@ pub fn run(a: SweepArgs, quiet: bool) -> CmdResult {
     };
     let x_label = format!("ζ = V({}) − V({}) (V)", a.p, a.q);
     let y_label = "flow μ into the network at the + terminal (A)";
-    let (res, seen, broke) = run_sweep(&c, &spec, a.tol.solver.backend(), quiet);
+    let (res, seen, broke) =
+        run_sweep_keeping(&c, &spec, a.tol.solver.backend(), quiet, user_nodes);
     let r = match res {
         Ok(r) => r,
         Err(e) => {

@@ -31,8 +31,11 @@
 //! with d = Eᵀt. The width is ≈ 2·gap/h + h·Ḡ'' (Ḡ'' = Σ ψ'_k d_k² for the
 //! exact tangent), smallest at h = √(2·gap/Ḡ'').
 
+mod gap;
+
+use gap::{sum_upper, Kernel};
 use sncircuit_model::family::interval::Iv;
-use sncircuit_model::family::Family;
+use sncircuit_model::family::{EdgeFunction, Family};
 use sncircuit_model::graph::{bfs_forest, Forest, UnionFind};
 use sncircuit_model::{Circuit, Term};
 
@@ -106,8 +109,107 @@ pub struct Certifier<'c> {
     src_tree: Vec<(usize, usize, usize, bool)>,
     /// Per edge: (group of a, group of b).
     edge_groups: Vec<(usize, usize)>,
+    /// Per edge: its end nodes (ground = n).
+    ends: Vec<(usize, usize)>,
+    /// The edges whose ends are in different groups, in index order.
+    between: Vec<usize>,
+    /// Per current source: its end nodes (ground = n).
+    isrc_ends: Vec<(usize, usize)>,
     /// Slope bounds (m, M) per edge for the error bounds.
     slopes: Vec<(f64, f64)>,
+    /// Per edge: how its Fenchel–Young gap is bounded.
+    kernels: Vec<Kernel>,
+    /// Per edge: its function (a flat array: the per-point passes read it
+    /// without touching the circuit's edge records).
+    funcs: Vec<&'c dyn EdgeFunction>,
+    /// `SNCIRCUIT_CERT_DEBUG` is set: print each sweep point's data.
+    debug: bool,
+}
+
+/// Buffers for the per-point work of a [`Certifier`], reused from point to
+/// point so that a sweep allocates nothing per point.
+#[derive(Debug, Default)]
+pub struct Scratch {
+    vals: Vec<f64>,
+    pot: Vec<Iv>,
+    v: Vec<Iv>,
+    mu: Vec<Iv>,
+    j: Vec<Iv>,
+    at_v: Vec<(f64, f64)>,
+    weight: Vec<f64>,
+    order: Vec<usize>,
+    uf: Vec<usize>,
+    comp: Vec<usize>,
+    in_tree: Vec<bool>,
+    tree_start: Vec<usize>,
+    tree_adj: Vec<(usize, usize)>,
+    seen: Vec<bool>,
+    bfs: Vec<(usize, usize)>,
+    out: Vec<Iv>,
+    net: Vec<Iv>,
+    imb: Vec<Iv>,
+    vmu: Vec<Iv>,
+    dpot: Vec<Iv>,
+    d: Vec<Iv>,
+}
+
+impl Scratch {
+    /// Empty buffers (they grow to the circuit's size on first use).
+    pub fn new() -> Scratch {
+        Scratch::default()
+    }
+}
+
+/// Resets `v` to `len` copies of `x`, keeping its allocation.
+fn refill<T: Clone>(v: &mut Vec<T>, len: usize, x: T) {
+    v.clear();
+    v.resize(len, x);
+}
+
+/// Union-find root with path halving (over a reused parent array).
+fn uf_find(parent: &mut [usize], mut x: usize) -> usize {
+    while parent[x] != x {
+        parent[x] = parent[parent[x]];
+        x = parent[x];
+    }
+    x
+}
+
+/// Joins the sets of `keep` and `other`, `keep`'s root staying the root;
+/// returns whether they were apart.
+fn uf_union_keep(parent: &mut [usize], keep: usize, other: usize) -> bool {
+    let (rk, ro) = (uf_find(parent, keep), uf_find(parent, other));
+    if rk == ro {
+        return false;
+    }
+    parent[ro] = rk;
+    true
+}
+
+/// v + sign·h·d enclosed, for h > 0. A product of two floats is exact or
+/// rounded one way, which its FMA residual tells (as in [`Iv::mul`]), so
+/// each end of h·d moves outward only when its rounding went inward. The
+/// sum is [`Iv::add`].
+#[inline]
+fn shifted(v: Iv, d: Iv, h: f64, sign: f64) -> Iv {
+    if d.lo == 0.0 && d.hi == 0.0 {
+        return v;
+    }
+    // (p, r): the rounded product and its exact residual h·x − p.
+    let prod = |x: f64| {
+        let p = h * x;
+        (p, h.mul_add(x, -p))
+    };
+    let (p, r) = prod(d.lo);
+    let lo = if r < 0.0 { p.next_down() } else { p };
+    let (p, r) = if d.hi == d.lo { (p, r) } else { prod(d.hi) };
+    let hi = if r > 0.0 { p.next_up() } else { p };
+    let hd = if sign > 0.0 {
+        Iv::new(lo, hi)
+    } else {
+        Iv::new(-hi, -lo)
+    };
+    v.add(hd)
 }
 
 fn node_of(t: Term, n: usize) -> usize {
@@ -115,7 +217,7 @@ fn node_of(t: Term, n: usize) -> usize {
 }
 
 /// Global slope bounds inf ψ' and sup ψ' from the closed forms.
-fn slope_bounds(f: &dyn sncircuit_model::family::EdgeFunction) -> (f64, f64) {
+fn slope_bounds(f: &dyn EdgeFunction) -> (f64, f64) {
     let p: Vec<f64> = f.params().iter().map(|x| x.1).collect();
     match f.family() {
         Family::Linear => (p[0], p[0]),
@@ -179,12 +281,26 @@ impl<'c> Certifier<'c> {
             path: offsets,
             edges: src_tree,
         } = bfs_forest(n + 1, &ends, std::iter::once(n).chain(0..n));
-        let edge_groups = c
+        let edge_ends: Vec<(usize, usize)> = c
             .edges
             .iter()
-            .map(|e| (group[node_of(e.a, n)], group[node_of(e.b, n)]))
+            .map(|e| (node_of(e.a, n), node_of(e.b, n)))
+            .collect();
+        let edge_groups: Vec<(usize, usize)> = edge_ends
+            .iter()
+            .map(|&(a, b)| (group[a], group[b]))
+            .collect();
+        let between = (0..edge_groups.len())
+            .filter(|&k| edge_groups[k].0 != edge_groups[k].1)
+            .collect();
+        let isrc_ends = c
+            .isources
+            .iter()
+            .map(|s| (node_of(s.pos, n), node_of(s.neg, n)))
             .collect();
         let slopes = c.edges.iter().map(|e| slope_bounds(&*e.func)).collect();
+        let kernels = c.edges.iter().map(|e| Kernel::of(&*e.func)).collect();
+        let funcs = c.edges.iter().map(|e| &*e.func).collect();
         Ok(Certifier {
             c,
             n,
@@ -194,8 +310,20 @@ impl<'c> Certifier<'c> {
             offsets,
             src_tree,
             edge_groups,
+            ends: edge_ends,
+            between,
+            isrc_ends,
             slopes,
+            kernels,
+            funcs,
+            debug: std::env::var_os("SNCIRCUIT_CERT_DEBUG").is_some(),
         })
+    }
+
+    /// Edge k joins two different groups.
+    fn is_between(&self, k: usize) -> bool {
+        let (a, b) = self.edge_groups[k];
+        a != b
     }
 
     /// The exactly feasible potential of node i (ground: n) enclosed, from
@@ -215,88 +343,144 @@ impl<'c> Certifier<'c> {
         p
     }
 
-    fn tensions(&self, y: &[f64], vals: &[f64]) -> Vec<Iv> {
-        let pot: Vec<Iv> = (0..=self.n).map(|i| self.potential(y, i, vals)).collect();
-        self.c
-            .edges
-            .iter()
-            .map(|e| pot[node_of(e.a, self.n)].sub(pot[node_of(e.b, self.n)]))
-            .collect()
+    /// The tensions of the exactly feasible potentials into `s.v`, for the
+    /// source values in `s.vals`.
+    fn tensions(&self, y: &[f64], s: &mut Scratch) {
+        let Scratch { vals, pot, v, .. } = s;
+        pot.clear();
+        pot.extend((0..=self.n).map(|i| self.potential(y, i, vals)));
+        v.clear();
+        v.extend(self.ends.iter().map(|&(a, b)| pot[a].sub(pot[b])));
     }
 
-    /// KCL-exact flows: ψ(v) off a maximum-slope spanning forest of the
-    /// groups, and on the forest what KCL forces (enclosed). Returns the
-    /// flows and the voltage-source currents.
-    #[allow(clippy::type_complexity)]
-    fn exact_flows(
-        &self,
-        v: &[Iv],
-    ) -> Result<(Vec<Iv>, Vec<Iv>, f64, Vec<(f64, f64)>), NoCertificate> {
+    /// KCL-exact flows for the tensions in `s.v`: ψ(v) off a maximum-slope
+    /// spanning forest of the groups, and on the forest what KCL forces
+    /// (enclosed). Fills `s.mu` (the flows), `s.j` (the voltage-source
+    /// currents) and `s.at_v` ((ψ, ψ') at the tensions' midpoints), and
+    /// returns max |μ_k − ψ_k(v_k)| over the forest.
+    fn exact_flows(&self, s: &mut Scratch) -> Result<f64, NoCertificate> {
         let c = self.c;
         let m = c.edges.len();
         let ng = self.root.len();
-        let mut mu = vec![Iv::pt(0.0); m];
-        let mut weight = vec![0.0f64; m];
-        let mut at_v = vec![(0.0f64, 0.0f64); m];
-        for (k, e) in c.edges.iter().enumerate() {
-            let (i, d) = e.func.eval_slope(v[k].mid());
+        let Scratch {
+            v,
+            mu,
+            j,
+            at_v,
+            weight,
+            order,
+            uf,
+            comp,
+            in_tree,
+            tree_start,
+            tree_adj,
+            seen,
+            bfs,
+            out,
+            net,
+            imb,
+            ..
+        } = s;
+        mu.clear();
+        at_v.clear();
+        weight.clear();
+        for (k, (kern, &f)) in self.kernels.iter().zip(&self.funcs).enumerate() {
+            let (i, d) = kern.eval_slope(f, v[k].mid());
             if !i.is_finite() {
                 return Err(NoCertificate {
-                    edge: Some(e.name.clone()),
+                    edge: Some(c.edges[k].name.clone()),
                     reason: format!("has a current that is not finite at {:e} V", v[k].mid()),
                 });
             }
-            mu[k] = Iv::pt(i);
-            at_v[k] = (i, d);
-            weight[k] = if d.is_nan() { 0.0 } else { d };
+            mu.push(Iv::pt(i));
+            at_v.push((i, d));
+            weight.push(if d.is_nan() { 0.0 } else { d });
         }
         // Kruskal, heaviest slope first: KCL corrections land where they
-        // cost least (a gap of δ²/(2ψ')).
-        let mut order: Vec<usize> = (0..m)
-            .filter(|&k| self.edge_groups[k].0 != self.edge_groups[k].1)
-            .collect();
+        // cost least (a gap of δ²/(2ψ')). The order is total (ties by
+        // index), so the sorted order does not depend on where the sort
+        // starts: it starts from the previous point's order, which the
+        // slopes along a sweep change little, and the stable sort (which
+        // merges existing runs) is then close to linear. The previous order
+        // is used only if it is a permutation of this circuit's edges
+        // between groups (a scratch passed from another circuit is not).
+        refill(in_tree, m, false);
+        let mut reuse = order.len() == self.between.len();
+        if reuse {
+            for &k in order.iter() {
+                if k >= m || in_tree[k] || !self.is_between(k) {
+                    reuse = false;
+                    break;
+                }
+                in_tree[k] = true;
+            }
+            refill(in_tree, m, false);
+        }
+        if !reuse {
+            order.clear();
+            order.extend_from_slice(&self.between);
+        }
         order.sort_by(|&a, &b| weight[b].total_cmp(&weight[a]).then(a.cmp(&b)));
-        let mut uf = UnionFind::new(ng);
-        let mut tree_adj: Vec<Vec<(usize, usize)>> = vec![Vec::new(); ng];
-        let mut in_tree = vec![false; m];
-        for &k in &order {
+        uf.clear();
+        uf.extend(0..ng);
+        // The forest's adjacency in compressed rows: degrees, then slots.
+        refill(tree_start, ng + 1, 0);
+        for &k in order.iter() {
             let (a, b) = self.edge_groups[k];
             // Keep the ground group a root; otherwise a's root stays.
-            let (keep, other) = if uf.find(b) == self.ground_group {
+            let (keep, other) = if uf_find(uf, b) == self.ground_group {
                 (b, a)
             } else {
                 (a, b)
             };
-            if uf.union_keep(keep, other) {
+            if uf_union_keep(uf, keep, other) {
                 in_tree[k] = true;
-                tree_adj[a].push((b, k));
-                tree_adj[b].push((a, k));
+                tree_start[a + 1] += 1;
+                tree_start[b + 1] += 1;
+            }
+        }
+        for g in 0..ng {
+            tree_start[g + 1] += tree_start[g];
+        }
+        refill(tree_adj, tree_start[ng], (0, 0));
+        {
+            // Slots filled in the order the old per-group lists were:
+            // forest edges by rank, both ends.
+            let fill = &mut *comp; // reused as the per-group cursor
+            fill.clear();
+            fill.extend_from_slice(&tree_start[..ng]);
+            for &k in order.iter() {
+                if in_tree[k] {
+                    let (a, b) = self.edge_groups[k];
+                    tree_adj[fill[a]] = (b, k);
+                    fill[a] += 1;
+                    tree_adj[fill[b]] = (a, k);
+                    fill[b] += 1;
+                }
             }
         }
         // Current-source injections per group (current leaving the group).
-        let mut inj = vec![Iv::pt(0.0); ng];
-        for s in &c.isources {
-            let (p, q) = (
-                self.group[node_of(s.pos, self.n)],
-                self.group[node_of(s.neg, self.n)],
-            );
-            inj[p] = inj[p].add(Iv::pt(s.value));
-            inj[q] = inj[q].sub(Iv::pt(s.value));
+        refill(out, ng, Iv::pt(0.0));
+        for (src, &(p, q)) in c.isources.iter().zip(&self.isrc_ends) {
+            let (p, q) = (self.group[p], self.group[q]);
+            out[p] = out[p].add(Iv::pt(src.value));
+            out[q] = out[q].sub(Iv::pt(src.value));
         }
         // A floating component must receive no net injection, exactly.
-        let comp: Vec<usize> = (0..ng).map(|g| uf.find(g)).collect();
         // (Its root's KCL equation is then implied by the others.) The net
         // injection is summed in intervals: exact sums of floats stay points.
+        comp.clear();
+        for g in 0..ng {
+            let r = uf_find(uf, g);
+            comp.push(r);
+        }
         let ground_comp = comp[self.ground_group];
-        let mut net = vec![Iv::pt(0.0); ng];
-        for s in &c.isources {
-            let (p, q) = (
-                self.group[node_of(s.pos, self.n)],
-                self.group[node_of(s.neg, self.n)],
-            );
+        refill(net, ng, Iv::pt(0.0));
+        for (src, &(p, q)) in c.isources.iter().zip(&self.isrc_ends) {
+            let (p, q) = (self.group[p], self.group[q]);
             if comp[p] != comp[q] {
-                net[comp[p]] = net[comp[p]].sub(Iv::pt(s.value));
-                net[comp[q]] = net[comp[q]].add(Iv::pt(s.value));
+                net[comp[p]] = net[comp[p]].sub(Iv::pt(src.value));
+                net[comp[q]] = net[comp[q]].add(Iv::pt(src.value));
             }
         }
         for (g, x) in net.iter().enumerate() {
@@ -312,10 +496,9 @@ impl<'c> Certifier<'c> {
             }
         }
         // BFS over the forest from each root, then leaves first.
-        let mut seen = vec![false; ng];
-        let mut bfs: Vec<(usize, usize)> = Vec::with_capacity(ng); // (group, parent edge)
-        let roots: Vec<usize> = std::iter::once(self.ground_group).chain(0..ng).collect();
-        for &r in &roots {
+        refill(seen, ng, false);
+        bfs.clear(); // (group, parent edge)
+        for r in std::iter::once(self.ground_group).chain(0..ng) {
             if seen[r] {
                 continue;
             }
@@ -325,7 +508,7 @@ impl<'c> Certifier<'c> {
             while head < bfs.len() {
                 let (u, _) = bfs[head];
                 head += 1;
-                for &(w, k) in &tree_adj[u] {
+                for &(w, k) in &tree_adj[tree_start[u]..tree_start[u + 1]] {
                     if !seen[w] {
                         seen[w] = true;
                         bfs.push((w, k));
@@ -334,7 +517,6 @@ impl<'c> Certifier<'c> {
             }
         }
         // Net current leaving each group through non-forest edges + sources.
-        let mut out = inj;
         for k in 0..m {
             if in_tree[k] {
                 continue;
@@ -359,72 +541,75 @@ impl<'c> Certifier<'c> {
             out[b] = out[b].sub(new);
         }
         // Voltage-source currents from the node imbalances.
-        let mut imb = vec![Iv::pt(0.0); self.n + 1];
-        for (k, e) in c.edges.iter().enumerate() {
-            let (a, b) = (node_of(e.a, self.n), node_of(e.b, self.n));
+        refill(imb, self.n + 1, Iv::pt(0.0));
+        for (k, &(a, b)) in self.ends.iter().enumerate() {
             imb[a] = imb[a].add(mu[k]);
             imb[b] = imb[b].sub(mu[k]);
         }
-        for s in &c.isources {
-            let (a, b) = (node_of(s.pos, self.n), node_of(s.neg, self.n));
-            imb[a] = imb[a].add(Iv::pt(s.value));
-            imb[b] = imb[b].sub(Iv::pt(s.value));
+        for (src, &(a, b)) in c.isources.iter().zip(&self.isrc_ends) {
+            imb[a] = imb[a].add(Iv::pt(src.value));
+            imb[b] = imb[b].sub(Iv::pt(src.value));
         }
-        let mut j = vec![Iv::pt(0.0); c.vsources.len()];
-        for &(s, child, par, child_is_pos) in self.src_tree.iter().rev() {
+        refill(j, c.vsources.len(), Iv::pt(0.0));
+        for &(src, child, par, child_is_pos) in self.src_tree.iter().rev() {
             let need = imb[child];
-            j[s] = if child_is_pos { need } else { need.neg() };
+            j[src] = if child_is_pos { need } else { need.neg() };
             imb[par] = imb[par].add(need);
         }
-        Ok((mu, j, correction, at_v))
+        Ok(correction)
     }
 
-    /// Upper bound of Σ FY_k over the boxes v_k × μ_k: FY is convex in each
-    /// argument, so its maximum over a box is at a corner.
-    fn gap_sum(&self, v: &[Iv], mu: &[Iv]) -> Iv {
-        let mut acc = Iv::pt(0.0);
-        for (k, e) in self.c.edges.iter().enumerate() {
-            let mut hi = 0.0f64;
-            let mut lo = f64::INFINITY;
-            // Where ψ stays on one side of μ over the whole box, FY is
-            // monotone in each argument there and one corner is the
-            // maximum: μ > ψ(v) everywhere makes FY decreasing in v and
-            // increasing in μ. The test allows 8 ulps of error in ψ.
-            let (p_lo, p_hi) = (e.func.eval(v[k].lo), e.func.eval(v[k].hi));
-            let marg = |x: f64| 8.0 * f64::EPSILON * x.abs();
-            let (vl, vh, ml, mh) = (v[k].lo, v[k].hi, mu[k].lo, mu[k].hi);
-            let (vv, mm): ([f64; 2], [f64; 2]);
-            let (nv, nm);
-            if p_hi + marg(p_hi) < ml {
-                (vv, mm, nv, nm) = ([vl, vl], [mh, mh], 1, 1);
-            } else if p_lo - marg(p_lo) > mh {
-                (vv, mm, nv, nm) = ([vh, vh], [ml, ml], 1, 1);
-            } else {
-                vv = [vl, vh];
-                mm = [ml, mh];
-                nv = if vl == vh { 1 } else { 2 };
-                nm = if ml == mh { 1 } else { 2 };
-            }
-            let (vs, ms) = (&vv[..nv], &mm[..nm]);
-            for &a in vs {
-                for &b in ms {
-                    let g = e.func.fenchel_gap(a, b).unwrap_or(Iv::pt(f64::INFINITY));
-                    hi = hi.max(g.sup());
-                    lo = lo.min(g.inf().max(0.0));
-                }
-            }
-            acc = acc.add(Iv::new(lo, hi));
+    /// Fills `s.vmu` with each edge kernel's per-point data for the flows
+    /// in `s.mu`.
+    fn prepare(&self, s: &mut Scratch) {
+        let Scratch { mu, vmu, .. } = s;
+        vmu.clear();
+        vmu.extend(
+            self.kernels
+                .iter()
+                .zip(mu.iter())
+                .map(|(k, &m)| k.prepare(m)),
+        );
+    }
+
+    /// Upper bound of Σ FY_k over the boxes v_k × μ_k, summed in floats
+    /// with the a-priori bound of the sum's rounding ([`gap::sum_upper`]).
+    fn gap_upper(&self, s: &Scratch) -> f64 {
+        let m = self.kernels.len();
+        let (v, mu, vmu) = (&s.v[..m], &s.mu[..m], &s.vmu[..m]);
+        let mut acc = 0.0f64;
+        for k in 0..m {
+            acc += self.kernels[k].gap_upper(self.funcs[k], v[k], mu[k], vmu[k]);
         }
-        acc
+        sum_upper(acc, m)
+    }
+
+    /// Upper bounds of Σ FY_k over the boxes (v_k + h·d_k) × μ_k and
+    /// (v_k − h·d_k) × μ_k (h > 0), in one pass, as [`Certifier::gap_upper`].
+    fn gap_upper_pm(&self, s: &Scratch, h: f64) -> (f64, f64) {
+        let m = self.kernels.len();
+        let (v, d, mu, vmu) = (&s.v[..m], &s.d[..m], &s.mu[..m], &s.vmu[..m]);
+        let (mut plus, mut minus) = (0.0f64, 0.0f64);
+        for k in 0..m {
+            let (kern, f) = (&self.kernels[k], self.funcs[k]);
+            let vp = shifted(v[k], d[k], h, 1.0);
+            let vm = shifted(v[k], d[k], h, -1.0);
+            plus += kern.gap_upper(f, vp, mu[k], vmu[k]);
+            minus += kern.gap_upper(f, vm, mu[k], vmu[k]);
+        }
+        (sum_upper(plus, m), sum_upper(minus, m))
     }
 
     /// The certificate of an operating point with node potentials `y`.
     pub fn op(&self, y: &[f64]) -> Result<OpCertificate, NoCertificate> {
         let c = self.c;
-        let vals: Vec<f64> = c.vsources.iter().map(|s| s.value).collect();
-        let v = self.tensions(y, &vals);
-        let (mu, j, correction, _) = self.exact_flows(&v)?;
-        let gap = self.gap_sum(&v, &mu);
+        let mut s = Scratch::new();
+        s.vals.extend(c.vsources.iter().map(|src| src.value));
+        self.tensions(y, &mut s);
+        let correction = self.exact_flows(&mut s)?;
+        self.prepare(&mut s);
+        let g = self.gap_upper(&s);
+        let (v, mu, j, vals) = (&s.v, &s.mu, &s.j, &s.vals);
         // P(y): G is convex, so its maximum over v's box is at an end.
         let mut p = Iv::pt(0.0);
         for (k, e) in c.edges.iter().enumerate() {
@@ -432,22 +617,21 @@ impl<'c> Certifier<'c> {
             let g2 = e.func.cocontent_iv(v[k].hi).expect("checked");
             p = p.add(Iv::new(g1.lo.min(g2.lo), g1.hi.max(g2.hi)));
         }
-        for s in &c.isources {
-            let a = self.potential(y, node_of(s.pos, self.n), &vals);
-            let b = self.potential(y, node_of(s.neg, self.n), &vals);
-            p = p.add(a.sub(b).scale(s.value));
+        for src in &c.isources {
+            let a = self.potential(y, node_of(src.pos, self.n), vals);
+            let b = self.potential(y, node_of(src.neg, self.n), vals);
+            p = p.add(a.sub(b).scale(src.value));
         }
         // D(μ, j): F is convex, so its maximum over μ's box is at an end.
         let mut d = Iv::pt(0.0);
-        for (s, js) in j.iter().enumerate() {
-            d = d.add(js.scale(c.vsources[s].value));
+        for (k, js) in j.iter().enumerate() {
+            d = d.add(js.scale(c.vsources[k].value));
         }
         for (k, e) in c.edges.iter().enumerate() {
             let f1 = e.func.content_iv(mu[k].lo).expect("checked");
             let f2 = e.func.content_iv(mu[k].hi).expect("checked");
             d = d.sub(Iv::new(f1.lo.min(f2.lo), f1.hi.max(f2.hi)));
         }
-        let g = gap.sup();
         let tension_error = self
             .slopes
             .iter()
@@ -456,7 +640,7 @@ impl<'c> Certifier<'c> {
         let flow_error = self
             .slopes
             .iter()
-            .zip(&mu)
+            .zip(mu)
             .map(|(&(_, hi), m)| {
                 hi.is_finite()
                     .then(|| (2.0 * g * hi).sqrt() * (1.0 + 1e-12) + 0.5 * m.width())
@@ -487,35 +671,50 @@ impl<'c> Certifier<'c> {
         y: &[f64],
         t: &[f64],
     ) -> Result<FlowBounds, NoCertificate> {
+        self.sweep_point_with(&mut Scratch::new(), sweep, value, y, t)
+    }
+
+    /// [`Certifier::sweep_point`] with caller-owned buffers: a sweep passes
+    /// the same [`Scratch`] for every point.
+    pub fn sweep_point_with(
+        &self,
+        s: &mut Scratch,
+        sweep: usize,
+        value: f64,
+        y: &[f64],
+        t: &[f64],
+    ) -> Result<FlowBounds, NoCertificate> {
         let c = self.c;
-        let mut vals: Vec<f64> = c.vsources.iter().map(|s| s.value).collect();
-        vals[sweep] = value;
-        let v = self.tensions(y, &vals);
-        let (mu, j, _, at_v) = self.exact_flows(&v)?;
-        let jb = j[sweep];
+        s.vals.clear();
+        s.vals.extend(c.vsources.iter().map(|src| src.value));
+        s.vals[sweep] = value;
+        self.tensions(y, s);
+        self.exact_flows(s)?;
+        self.prepare(s);
+        let jb = s.j[sweep];
         // d = Eᵀt with t exactly feasible: the group roots move by t(root),
         // the nodes offset by the sweep source by ±1 on top.
-        let dpot: Vec<Iv> = (0..=self.n)
-            .map(|i| {
-                let r = self.root[self.group[i]];
-                let mut p = if r == self.n {
-                    Iv::pt(0.0)
-                } else {
-                    Iv::pt(t[r])
-                };
-                for &(s, sg) in &self.offsets[i] {
-                    if s == sweep {
-                        p = p.add(Iv::pt(sg));
-                    }
+        s.dpot.clear();
+        s.dpot.extend((0..=self.n).map(|i| {
+            let r = self.root[self.group[i]];
+            let mut p = if r == self.n {
+                Iv::pt(0.0)
+            } else {
+                Iv::pt(t[r])
+            };
+            for &(src, sg) in &self.offsets[i] {
+                if src == sweep {
+                    p = p.add(Iv::pt(sg));
                 }
-                p
-            })
-            .collect();
-        let d: Vec<Iv> = c
-            .edges
-            .iter()
-            .map(|e| dpot[node_of(e.a, self.n)].sub(dpot[node_of(e.b, self.n)]))
-            .collect();
+            }
+            p
+        }));
+        {
+            let Scratch { dpot, d, .. } = &mut *s;
+            d.clear();
+            d.extend(self.ends.iter().map(|&(a, b)| dpot[a].sub(dpot[b])));
+        }
+        let (v, mu, d) = (&s.v, &s.mu, &s.d);
         // The step: the gap and the curvature estimated at the midpoints,
         // the gap to second order, (μ − ψ(v))²/(2ψ'), from the values the
         // flows were built from (an edge off the forest contributes 0).
@@ -523,23 +722,22 @@ impl<'c> Certifier<'c> {
         let mut curv = 0.0;
         let mut singular = false;
         let dmax = d.iter().fold(0.0f64, |a, x| a.max(x.mag()));
-        for (k, e) in c.edges.iter().enumerate() {
-            let (i, s) = at_v[k];
+        for (k, &f) in self.funcs.iter().enumerate() {
+            let (i, sl) = s.at_v[k];
             let dm = mu[k].mid() - i;
             if dm != 0.0 {
-                gap0 += if s > 0.0 && s.is_finite() {
-                    dm * dm / (2.0 * s)
+                gap0 += if sl > 0.0 && sl.is_finite() {
+                    dm * dm / (2.0 * sl)
                 } else {
-                    e.func
-                        .fenchel_gap(v[k].mid(), mu[k].mid())
+                    f.fenchel_gap(v[k].mid(), mu[k].mid())
                         .map(|g| g.mid())
                         .unwrap_or(f64::INFINITY)
                 };
             }
             let dk = d[k].mid();
             if dk != 0.0 {
-                if s.is_finite() {
-                    curv += s * dk * dk;
+                if sl.is_finite() {
+                    curv += sl * dk * dk;
                 } else {
                     // An edge at an infinite slope (a power law with α < 1 at
                     // v = 0): Ḡ is not twice differentiable there.
@@ -563,32 +761,20 @@ impl<'c> Certifier<'c> {
         // Every h gives valid bounds, so where the quadratic model of the
         // width does not hold, a few smaller steps are tried and the best
         // bound on each side is kept.
-        let hs: Vec<f64> = if singular {
-            [1.0, 1.0 / 16.0, 1.0 / 256.0, 1.0 / 4096.0]
-                .iter()
-                .map(|f| (h * f).max(floor))
-                .collect()
-        } else {
-            vec![h]
-        };
-        let bound = |sign: f64, h: f64| -> Iv {
-            let hv = Iv::pt(h).scale(sign);
-            let vp: Vec<Iv> = v
-                .iter()
-                .zip(&d)
-                .map(|(vk, dk)| vk.add(dk.mul(hv)))
-                .collect();
-            self.gap_sum(&vp, &mu).div(Iv::pt(h))
-        };
+        let steps = [1.0, 1.0 / 16.0, 1.0 / 256.0, 1.0 / 4096.0];
+        let steps = if singular { &steps[..] } else { &steps[..1] };
         let (mut up, mut dn, mut h_up) = (f64::INFINITY, f64::INFINITY, h);
-        for &h in &hs {
-            let u = bound(1.0, h).sup();
+        for &f in steps {
+            let h = (h * f).max(floor);
+            // Σ FY(v ± h·d, μ)/h, rounded up.
+            let (p, m) = self.gap_upper_pm(s, h);
+            let (u, l) = ((p / h).next_up(), (m / h).next_up());
             if u < up {
                 (up, h_up) = (u, h);
             }
-            dn = dn.min(bound(-1.0, h).sup());
+            dn = dn.min(l);
         }
-        if std::env::var_os("SNCIRCUIT_CERT_DEBUG").is_some() {
+        if self.debug {
             eprintln!("j {jb:?} gap0 {gap0:e} curv {curv:e} singular {singular} h {h:e} up {up:?} dn {dn:?}");
             for k in 0..v.len() {
                 eprintln!("  edge {k}: v {:?} d {:?} mu {:?}", v[k], d[k], mu[k]);
@@ -697,5 +883,137 @@ mod tests {
             "{widths:?}"
         );
         assert!(widths[0] < 1e-6, "{widths:?}");
+    }
+
+    /// A chain of power-law edges p = n0 – n1 – … – n6 = q with a sweep
+    /// source across: μ̄ solves ζ = Σ sgn(μ)(|μ|/w_k)^{1/α_k}.
+    fn chain() -> (Circuit, Vec<(f64, f64)>) {
+        let edges = vec![
+            (3.0, 0.4),
+            (0.5, 1.7),
+            (2.0, 0.5),
+            (4.0, 0.2),
+            (1.0, 1.0),
+            (0.7, 3.0),
+        ];
+        let mut d = String::from("t\n");
+        for (k, (w, a)) in edges.iter().enumerate() {
+            d.push_str(&format!(
+                ".model m{k} power(w={w} alpha={a})\nR{k} n{k} n{} m{k}\n",
+                k + 1
+            ));
+        }
+        d.push_str(".end\n");
+        let mut c = circuit(&d);
+        c.vsources.push(sncircuit_model::Source {
+            name: "vsweep".into(),
+            pos: c.term("n0").unwrap(),
+            neg: c.term("n6").unwrap(),
+            value: 0.0,
+            span: Default::default(),
+        });
+        (c, edges)
+    }
+
+    /// The chain's exact flow and node potentials at ζ (bisection on μ to
+    /// the last bit; the closed form is monotone in μ).
+    fn chain_solution(c: &Circuit, edges: &[(f64, f64)], zeta: f64) -> (f64, Vec<f64>) {
+        let drop = |mu: f64, k: usize| {
+            let (w, a) = edges[k];
+            mu.signum() * (mu.abs() / w).powf(1.0 / a)
+        };
+        let total = |mu: f64| (0..edges.len()).map(|k| drop(mu, k)).sum::<f64>();
+        let (mut lo, mut hi) = (-1e6f64, 1e6f64);
+        for _ in 0..2000 {
+            let mid = 0.5 * (lo + hi);
+            if mid == lo || mid == hi {
+                break;
+            }
+            if total(mid) < zeta {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let mu = 0.5 * (lo + hi);
+        let mut y = vec![0.0; c.nodes.len()];
+        let mut pot = zeta;
+        for k in 0..=edges.len() {
+            y[c.node(&format!("n{k}")).unwrap()] = pot;
+            if k < edges.len() {
+                pot -= drop(mu, k);
+            }
+        }
+        y[c.node("n6").unwrap()] = 0.0;
+        (mu, y)
+    }
+
+    /// The forest's edge order is carried from point to point in the
+    /// scratch (only the sort's speed may depend on it): with the slopes
+    /// reordered from one point to the next by ζ jumping over six decades,
+    /// a shared scratch gives bit for bit the bounds of a fresh one, and
+    /// they contain the exact flow. A scratch carried over from another
+    /// circuit is detected and rebuilt (the same bounds again).
+    #[test]
+    fn a_reused_scratch_gives_the_bounds_of_a_fresh_one() {
+        let (c, edges) = chain();
+        let k = Certifier::new(&c).unwrap();
+        let mut shared = Scratch::new();
+        // Another circuit (three edges between groups), to leave a foreign
+        // order in the scratch.
+        let mut other = circuit("t\nR1 a b 1\nR2 b c 2\nR3 c 0 3\n.end\n");
+        other.vsources.push(sncircuit_model::Source {
+            name: "vsweep".into(),
+            pos: other.term("a").unwrap(),
+            neg: other.term("0").unwrap(),
+            value: 0.0,
+            span: Default::default(),
+        });
+        let ko = Certifier::new(&other).unwrap();
+        let yo = vec![0.5; other.nodes.len()];
+        let to = vec![0.25; other.nodes.len()];
+        for (i, zeta) in [1e-3, 1e3, -2.0, 5e2, -1e-2, 40.0, -3e2]
+            .into_iter()
+            .enumerate()
+        {
+            let (mu, mut y) = chain_solution(&c, &edges, zeta);
+            // Off the solution by 1e-9 relative at the interior nodes, so
+            // that the forest corrections are not zero.
+            for k in 1..edges.len() {
+                let j = c.node(&format!("n{k}")).unwrap();
+                y[j] *= 1.0 + 1e-9 * if k % 2 == 0 { 1.0 } else { -1.0 };
+            }
+            // The tangent of the exact solution, by a central difference.
+            let dz = 1e-6 * zeta.abs();
+            let (_, yp) = chain_solution(&c, &edges, zeta + dz);
+            let (_, ym) = chain_solution(&c, &edges, zeta - dz);
+            let t: Vec<f64> = yp
+                .iter()
+                .zip(&ym)
+                .map(|(a, b)| (a - b) / (2.0 * dz))
+                .collect();
+            if i == 4 {
+                let a = ko.sweep_point_with(&mut shared, 0, 1.0, &yo, &to).unwrap();
+                assert_eq!(a, ko.sweep_point(0, 1.0, &yo, &to).unwrap());
+            }
+            let a = k.sweep_point_with(&mut shared, 0, zeta, &y, &t).unwrap();
+            let b = k.sweep_point(0, zeta, &y, &t).unwrap();
+            assert_eq!(a, b, "ζ = {zeta}");
+            // Slack 1e-13·|μ|: the bisection's μ is within a few ulps of
+            // the exact one; the intervals are ~1e-9 relative wide.
+            let slack = 1e-13 * mu.abs();
+            assert!(
+                a.lo - slack <= mu && mu <= a.hi + slack,
+                "ζ = {zeta}: [{}, {}] misses {mu}",
+                a.lo,
+                a.hi
+            );
+            // Narrow where the perturbation is small against the tensions
+            // (|ζ| ≥ 1; at ζ = 1e-3 the flows are ~1e-9 A and the interval
+            // is as wide as μ itself).
+            if zeta.abs() >= 1.0 {
+                assert!(a.hi - a.lo <= 1e-6 * mu.abs(), "ζ = {zeta}: {a:?}");
+            }
+        }
     }
 }
