@@ -167,10 +167,15 @@ impl StepControl {
         }
     }
 
-    /// The corrector failed: an eighth of the step. True when the step is
-    /// then below the minimum, or 40 failures ran in a row (the run stops).
+    /// The corrector failed: an eighth of the step, taken with backward
+    /// Euler (SPICE drops to order 1 after a failed Newton iteration,
+    /// dctran.c; a TR-BDF2 stage whose Newton iteration cannot settle, as on
+    /// a non-Lipschitz edge at tight reltol, fails at every step size,
+    /// where the Euler step converges). True when the step is then below
+    /// the minimum, or 40 failures ran in a row (the run stops).
     pub(super) fn reject_newton(&mut self, cause: Cause) -> bool {
         self.fails_in_row += 1;
+        self.bdf1_left = self.bdf1_left.max(1);
         self.h *= 0.125;
         self.cause = Some(cause);
         self.h < self.hmin || self.fails_in_row > 40
