@@ -29,16 +29,6 @@ const PARSE_ERRORS: &[&str] = &[
     "can't find",
 ];
 
-fn ngspice_available() -> bool {
-    Command::new("ngspice")
-        .arg("--version")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
-
 macro_rules! require_ngspice {
     () => {
         if !ngspice_available() {

@@ -192,16 +192,6 @@ fn a_lib_section_may_read_another_section_of_its_file() {
     run(&["check", s(&deck)]).code(2).stderr_has("cycle");
 }
 
-fn ngspice_available() -> bool {
-    Command::new("ngspice")
-        .arg("--version")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
-
 #[test]
 fn hierarchical_deck_agrees_with_ngspice() {
     if !ngspice_available() {

@@ -165,16 +165,6 @@ fn waveform_errors_are_located() {
         .stderr_has("`SFFM` sources are not supported");
 }
 
-fn ngspice_available() -> bool {
-    Command::new("ngspice")
-        .arg("--version")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
-
 /// Every waveform kind, each into its own RC (explicit capacitors on every
 /// node that is not a source node, so the two tools solve the same network;
 /// sncircuit's 1 F default would otherwise apply). One deck text for both

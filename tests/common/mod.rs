@@ -12,6 +12,19 @@ pub mod oracle;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
+/// Whether `ngspice` runs: the tests that cross-check against it skip,
+/// with a message, when it does not (users may not have it; `.ci/run`
+/// installs it).
+pub fn ngspice_available() -> bool {
+    Command::new("ngspice")
+        .arg("--version")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
 /// The binary under test.
 pub const BIN: &str = env!("CARGO_BIN_EXE_sncircuit");
 

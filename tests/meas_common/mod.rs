@@ -5,17 +5,6 @@ use crate::common::*;
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-/// Whether `ngspice` runs (tests that need it skip with a message when not).
-pub fn ngspice_available() -> bool {
-    Command::new("ngspice")
-        .arg("--version")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
-
 /// `name = value …` lines of a `.meas` output → (name, value).
 pub fn measures(text: &str) -> Vec<(String, f64)> {
     text.lines()
