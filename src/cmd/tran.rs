@@ -211,7 +211,9 @@ pub fn run(a: TranArgs, quiet: bool) -> CmdResult {
     } else {
         // With the waveforms at t = 0, as SPICE's transient operating point.
         let c0 = c.sources_at(0.0, tstep, tstop);
-        let op = match sncircuit_solve::op::operating_point(&c0, a.tol.solver.backend()) {
+        // The progress line of a long op on a terminal, and Ctrl-C (exit
+        // 130), as `sncircuit op`.
+        let op = match super::op::solve_with_progress(&c0, a.tol.solver.backend(), quiet) {
             Ok(op) => op,
             Err(e) => {
                 if a.json {
