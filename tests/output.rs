@@ -343,25 +343,10 @@ fn sigint_and_sigterm_write_partial_results_and_exit_130() {
         .spawn()
         .unwrap();
         // Streaming: the temporary file grows before the run ends.
-        let start = Instant::now();
-        let grown = loop {
-            let big = std::fs::read_dir(d).unwrap().any(|e| {
-                let e = e.unwrap();
-                e.file_name().to_string_lossy().ends_with(".tmp")
-                    && e.metadata().unwrap().len() > 4 << 20
-            });
-            if big || start.elapsed() > Duration::from_secs(60) {
-                break big;
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        };
+        let grown = wait_for_temp_growth(d, 4 << 20, Duration::from_secs(60));
         assert!(grown, "no rows reached the disk within 60 s");
         assert!(child.try_wait().unwrap().is_none(), "the run ended early");
-        let st = std::process::Command::new("kill")
-            .args([&format!("-{sig}"), &child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(st.success());
+        send_signal(child.id(), sig);
         let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(130), "SIG{sig}: {err}");
@@ -986,11 +971,7 @@ fn sigint_during_a_sweep_writes_the_points_so_far() {
         .spawn()
         .unwrap();
         std::thread::sleep(Duration::from_secs(wait));
-        let st = std::process::Command::new("kill")
-            .args(["-INT", &child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(st.success());
+        send_signal(child.id(), "INT");
         let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr).into_owned();
         assert_eq!(out.status.code(), Some(130), "{err}");

@@ -175,23 +175,8 @@ fn tran_json_when_interrupted() {
     .spawn()
     .unwrap();
     // Wait until rows reach the temporary file, then interrupt.
-    let start = std::time::Instant::now();
-    while start.elapsed() < std::time::Duration::from_secs(60) {
-        let grown = std::fs::read_dir(d).unwrap().any(|e| {
-            let e = e.unwrap();
-            e.file_name().to_string_lossy().ends_with(".tmp")
-                && e.metadata().unwrap().len() > 1 << 16
-        });
-        if grown {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    let st = std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
+    let _ = wait_for_temp_growth(d, 1 << 16, std::time::Duration::from_secs(60));
+    send_signal(child.id(), "INT");
     let out = child.wait_with_output().unwrap();
     assert_eq!(out.status.code(), Some(130));
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();

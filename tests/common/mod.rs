@@ -228,6 +228,35 @@ pub fn temp_files(dir: &Path) -> Vec<String> {
         .collect()
 }
 
+/// Waits, up to `limit`, until a temporary output file (`*.tmp`) in `dir`
+/// holds more than `bytes` (rows are streaming to disk); returns whether it
+/// did.
+pub fn wait_for_temp_growth(dir: &Path, bytes: u64, limit: std::time::Duration) -> bool {
+    let start = std::time::Instant::now();
+    loop {
+        let big = std::fs::read_dir(dir)
+            .expect("readable directory")
+            .any(|e| {
+                let e = e.expect("entry");
+                e.file_name().to_string_lossy().ends_with(".tmp")
+                    && e.metadata().is_ok_and(|m| m.len() > bytes)
+            });
+        if big || start.elapsed() > limit {
+            return big;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
+/// Sends the signal `sig` ("INT", "TERM") to process `pid` with kill(1).
+pub fn send_signal(pid: u32, sig: &str) {
+    let st = Command::new("kill")
+        .args([&format!("-{sig}"), &pid.to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(st.success(), "kill -{sig} {pid} failed");
+}
+
 /// All file names in `dir`, sorted.
 pub fn listing(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
